@@ -1,0 +1,258 @@
+"""Prescribed deck motion of the crane vessel (MODEL.md sections 5 and 7).
+
+The deck pose is ``(x, y, z, psi, theta, phi)`` of frame ``{D}`` in ``{0}``
+(m, m, m, rad, rad, rad).  Only heave ``z``, pitch ``theta`` and roll ``phi``
+move::
+
+    z     = z0 + r(t) a3 sin(2 pi t / T)
+    theta =      r(t) a5 sin(2 pi t / T)
+    phi   =      r(t) a6 sin(2 pi t / T)
+
+    r(t) = 0                          t <= 0
+           (1 - cos(pi t / Tr)) / 2   0 < t < Tr
+           1                          t >= Tr   (and always when Tr = 0)
+
+Velocities and accelerations are the exact time derivatives, ramp included.
+Before ``t = 0`` the deck rests at ``z0`` (the ramp formula is not continued
+to negative times).  The ramp makes position and velocity continuous at
+``t = Tr``; the acceleration jumps there by ``r''(Tr-) a sin(2 pi Tr / T)``,
+which is zero for the default ``Tr = T = 10 s``.
+
+This module is the pure model: it imports nothing of FMI.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+
+__all__ = [
+    "DeckMotion",
+    "DeckMotionError",
+    "DECK_SIGNAL_NAMES",
+    "POSE_NAMES",
+    "CONDITIONS",
+    "HEADINGS",
+    "TABLE1",
+]
+
+#: Pose coordinates of the deck, in the order of MODEL.md section 1.
+POSE_NAMES = ("x", "y", "z", "psi", "theta", "phi")
+
+#: The 18 deck signals: pose, then velocities (``_dot``), then accelerations
+#: (``_ddot``).  Units: m, m/s, m/s2 for x, y, z; rad, rad/s, rad/s2 for the
+#: angles.
+DECK_SIGNAL_NAMES = tuple(
+    [f"deck.{n}" for n in POSE_NAMES]
+    + [f"deck.{n}_dot" for n in POSE_NAMES]
+    + [f"deck.{n}_ddot" for n in POSE_NAMES]
+)
+
+#: Sea conditions of Table 1; the FMU parameter ``sea.condition`` is the index.
+CONDITIONS = ("operational", "survival")
+
+#: Wave headings of Table 1, in degrees.
+HEADINGS = (0, 45, 90)
+
+#: Table 1 of the paper: ``TABLE1[(condition, heading)] = (a3, a5, a6)``,
+#: heave amplitude in m, pitch and roll amplitudes in rad.
+TABLE1 = {
+    ("operational", 0): (0.1343, 0.0023, 0.0),
+    ("operational", 45): (0.1115, 0.0008, 0.0023),
+    ("operational", 90): (0.1140, 0.0, 0.0045),
+    ("survival", 0): (0.4458, 0.0061, 0.0),
+    ("survival", 45): (0.3521, 0.0023, 0.0077),
+    ("survival", 90): (0.3724, 0.0, 0.0138),
+}
+
+# Column of each moving coordinate in the pose block.
+_Z, _THETA, _PHI = 2, 4, 5
+
+
+class DeckMotionError(ValueError):
+    """Invalid deck-motion parameter; the message names parameter, value and allowed range."""
+
+
+def _check_finite(name: str, value: float, unit: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DeckMotionError(
+            f"deck motion: {name} = {value!r} is not a number; allowed: a finite real in {unit}"
+        ) from None
+    if not math.isfinite(v):
+        raise DeckMotionError(
+            f"deck motion: {name} = {value!r} is not finite; allowed: a finite real in {unit}"
+        )
+    return v
+
+
+def _resolve_condition(condition: Union[str, int]) -> str:
+    if isinstance(condition, str):
+        if condition in CONDITIONS:
+            return condition
+    elif isinstance(condition, (int, np.integer)) and not isinstance(condition, (bool, np.bool_)):
+        if 0 <= int(condition) < len(CONDITIONS):
+            return CONDITIONS[int(condition)]
+    allowed = ", ".join(f"{i} or {c!r}" for i, c in enumerate(CONDITIONS))
+    raise DeckMotionError(f"deck motion: condition = {condition!r} is unknown; allowed: {allowed}")
+
+
+def _resolve_heading(heading: Union[int, float]) -> int:
+    if not isinstance(heading, (bool, np.bool_)):
+        try:
+            h = float(heading)
+        except (TypeError, ValueError):
+            h = math.nan
+        for allowed in HEADINGS:
+            if h == allowed:
+                return allowed
+    raise DeckMotionError(
+        f"deck motion: heading = {heading!r} deg is not in Table 1; "
+        f"allowed: {', '.join(str(h) for h in HEADINGS)} (degrees)"
+    )
+
+
+@dataclass(frozen=True, init=False)
+class DeckMotion:
+    """Harmonic heave, pitch and roll of the deck with a start-up ramp.
+
+    Parameters
+    ----------
+    a3 : float
+        Heave amplitude, m.
+    a5 : float
+        Pitch amplitude (``theta``), rad.
+    a6 : float
+        Roll amplitude (``phi``), rad.
+    period : float, keyword-only
+        Wave period ``T``, s; must be > 0.  Default 10 s.
+    z0 : float, keyword-only
+        Mean deck height ``z0``, m.  Default 36 m.
+    ramp_time : float, keyword-only
+        Ramp duration ``Tr``, s; must be >= 0; 0 gives the paper's motion
+        without ramp.  Default 10 s.
+
+    Raises
+    ------
+    DeckMotionError
+        If a value is not finite or out of range; the message names the
+        parameter, its value and the allowed range.
+    """
+
+    a3: float
+    a5: float
+    a6: float
+    period: float = 10.0
+    z0: float = 36.0
+    ramp_time: float = 10.0
+
+    def __init__(self, a3, a5, a6, *, period=10.0, z0=36.0, ramp_time=10.0):
+        object.__setattr__(self, "a3", _check_finite("a3 (heave amplitude)", a3, "m"))
+        object.__setattr__(self, "a5", _check_finite("a5 (pitch amplitude)", a5, "rad"))
+        object.__setattr__(self, "a6", _check_finite("a6 (roll amplitude)", a6, "rad"))
+        p = _check_finite("period", period, "s")
+        if not p > 0.0:
+            raise DeckMotionError(f"deck motion: period = {period!r} s is out of range; allowed: period > 0 s")
+        object.__setattr__(self, "period", p)
+        object.__setattr__(self, "z0", _check_finite("z0", z0, "m"))
+        r = _check_finite("ramp_time", ramp_time, "s")
+        if not r >= 0.0:
+            raise DeckMotionError(
+                f"deck motion: ramp_time = {ramp_time!r} s is out of range; allowed: ramp_time >= 0 s"
+            )
+        object.__setattr__(self, "ramp_time", r)
+
+    @classmethod
+    def from_table(
+        cls,
+        condition: Union[str, int],
+        heading: Union[int, float],
+        *,
+        period: float = 10.0,
+        z0: float = 36.0,
+        ramp_time: float = 10.0,
+        heave: bool = True,
+        pitch: bool = True,
+        roll: bool = True,
+    ) -> "DeckMotion":
+        """Motion of one row of Table 1.
+
+        Parameters
+        ----------
+        condition : {"operational", "survival"} or {0, 1}
+            Sea condition; the integer is the index in `CONDITIONS`.
+        heading : {0, 45, 90}
+            Wave heading, degrees (45.0 is accepted as 45).
+        period, z0, ramp_time
+            As in `DeckMotion`.
+        heave, pitch, roll : bool
+            False sets that amplitude to zero (Fig. 9 of the paper is heave only).
+
+        Raises
+        ------
+        DeckMotionError
+            Unknown condition or heading (the message lists the allowed values),
+            or an invalid option.
+        """
+        a3, a5, a6 = TABLE1[(_resolve_condition(condition), _resolve_heading(heading))]
+        return cls(
+            a3 if heave else 0.0,
+            a5 if pitch else 0.0,
+            a6 if roll else 0.0,
+            period=period,
+            z0=z0,
+            ramp_time=ramp_time,
+        )
+
+    def _ramp(self, t: np.ndarray):
+        """Ramp ``r`` and its first two derivatives (1/s, 1/s^2) at times ``t``."""
+        tr = self.ramp_time
+        if tr == 0.0:
+            one = np.ones_like(t)
+            return np.where(t < 0.0, 0.0, one), np.zeros_like(t), np.zeros_like(t)
+        k = math.pi / tr
+        inside = (t > 0.0) & (t < tr)
+        arg = k * t
+        r = np.where(inside, 0.5 * (1.0 - np.cos(arg)), np.where(t >= tr, 1.0, 0.0))
+        r1 = np.where(inside, 0.5 * k * np.sin(arg), 0.0)
+        r2 = np.where(inside, 0.5 * k * k * np.cos(arg), 0.0)
+        return r, r1, r2
+
+    def signals(self, t):
+        """The 18 deck signals at time(s) ``t``.
+
+        Parameters
+        ----------
+        t : float or array_like of shape (n,)
+            Time, s.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (18,) for a scalar ``t``, (n, 18) for an array, columns in the
+            order of `DECK_SIGNAL_NAMES` (m, rad; m/s, rad/s; m/s2, rad/s2).
+        """
+        tt = np.asarray(t, dtype=float)
+        scalar = tt.ndim == 0
+        tt = np.atleast_1d(tt)
+        if tt.ndim != 1:
+            raise DeckMotionError(f"deck motion: t must be a scalar or 1-D array, got shape {tt.shape}")
+        w = 2.0 * math.pi / self.period
+        s = np.sin(w * tt)
+        c = np.cos(w * tt)
+        r, r1, r2 = self._ramp(tt)
+        # f = r s; f' = r' s + r w c; f'' = r'' s + 2 r' w c - r w^2 s (times the amplitude)
+        f0 = r * s
+        f1 = r1 * s + r * w * c
+        f2 = r2 * s + 2.0 * r1 * w * c - r * w * w * s
+        out = np.zeros((tt.size, 18))
+        for col, amp in ((_Z, self.a3), (_THETA, self.a5), (_PHI, self.a6)):
+            out[:, col] = amp * f0
+            out[:, 6 + col] = amp * f1
+            out[:, 12 + col] = amp * f2
+        out[:, _Z] += self.z0
+        return out[0] if scalar else out
