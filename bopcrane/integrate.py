@@ -1,0 +1,114 @@
+"""Time integration: constant-step RK4 (the paper's method) and an adaptive
+reference path (scipy ``solve_ivp``) for verification.
+
+Inputs are given as a function ``ufun(t) -> (24,)``: the exact deck signals
+for in-process runs, or the extrapolation of :func:`extrapolate` inside a
+communication step of the FMU.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from .errors import IntegrationError
+from .model import CraneModel
+
+InputFn = Callable[[float], np.ndarray]
+
+#: Envelope of a sane state, relative to the deck: |position offset| below
+#: 50 m (the crane is 26 m tall), rotations below 1 rad (the model is of small
+#: rotations: 0.1 rad is already far outside its validity), velocities below
+#: 1e3 m/s or rad/s. Outside it the run has diverged.
+ENVELOPE_POS = 50.0
+ENVELOPE_ROT = 1.0
+ENVELOPE_VEL = 1e3
+
+
+def n_substeps(H: float, h: float) -> int:
+    """Number of equal RK4 sub-steps ``ceil(H / h)`` covering a step ``H``.
+
+    A relative slack of 1e-9 keeps ``H = 0.01, h = 1e-3`` at 10 sub-steps
+    although ``0.01 / 1e-3`` is 10.000000000000002 in floating point.
+    """
+    return max(1, math.ceil(H / h * (1.0 - 1e-9)))
+
+
+def extrapolate(u0: np.ndarray, tau: float) -> np.ndarray:
+    """Inputs at ``tau`` s after the values ``u0`` (24,) were given.
+
+    Positions ``p + v tau + a tau^2 / 2``, velocities ``v + a tau``, the
+    acceleration held (MODEL.md section 4).
+    """
+    u = u0.copy()
+    u[0:6] = u0[0:6] + u0[6:12] * tau + 0.5 * tau * tau * u0[12:18]
+    u[6:12] = u0[6:12] + u0[12:18] * tau
+    for i in (18, 21):
+        u[i] = u0[i] + u0[i + 1] * tau + 0.5 * tau * tau * u0[i + 2]
+        u[i + 1] = u0[i + 1] + u0[i + 2] * tau
+    return u
+
+
+def check_state(model: CraneModel, t: float, x: np.ndarray) -> None:
+    """Raise :class:`IntegrationError` if ``x`` is non-finite or outside the envelope."""
+    if not np.all(np.isfinite(x)):
+        raise IntegrationError(f"the state became non-finite at t = {t:.6g} s (diverged)")
+    dq = x[:12] - model.geom.qnom
+    pos = np.abs(dq[[0, 1, 2, 6, 7, 8]]).max()
+    rot = np.abs(dq[[3, 4, 5, 9, 10, 11]]).max()
+    vel = np.abs(x[12:]).max()
+    if pos > ENVELOPE_POS or rot > ENVELOPE_ROT or vel > ENVELOPE_VEL:
+        raise IntegrationError(
+            f"the state left the sane envelope at t = {t:.6g} s (diverged): max position offset {pos:.3g} m "
+            f"(limit {ENVELOPE_POS:g}), max rotation {rot:.3g} rad (limit {ENVELOPE_ROT:g}), "
+            f"max velocity {vel:.3g} (limit {ENVELOPE_VEL:g})")
+
+
+def rk4_step(model: CraneModel, t: float, x: np.ndarray, h: float, ufun: InputFn) -> np.ndarray:
+    """One classical Runge-Kutta 4 step of size ``h`` from ``(t, x)``."""
+    f = model.rhs
+    uh = ufun(t + 0.5 * h)
+    k1 = f(t, x, ufun(t))
+    k2 = f(t, x + 0.5 * h * k1, uh)
+    k3 = f(t, x + 0.5 * h * k2, uh)
+    k4 = f(t, x + h * k3, ufun(t + h))
+    return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+
+
+def rk4_interval(model: CraneModel, t0: float, x0: np.ndarray, H: float, ufun: InputFn,
+                 h: float | None = None) -> np.ndarray:
+    """Integrate from ``t0`` to ``t0 + H`` with ``n_substeps(H, h)`` equal RK4 steps.
+
+    Sub-step times are ``t0 + j H / n`` (never accumulated). Raises
+    :class:`IntegrationError` with the time if the state diverges.
+    """
+    h = model.params.solver.step if h is None else h
+    n = n_substeps(H, h)
+    hs = H / n
+    x = x0
+    for j in range(n):
+        x = rk4_step(model, t0 + j * hs, x, hs, ufun)
+    check_state(model, t0 + H, x)
+    return x
+
+
+def adaptive(model: CraneModel, t_eval: np.ndarray, x0: np.ndarray, ufun: InputFn, *,
+             rtol: float = 1e-10, atol: float | None = None, method: str = "DOP853",
+             max_step: float = 0.02):
+    """Reference solution with scipy's adaptive ``solve_ivp`` at times ``t_eval``.
+
+    ``atol`` defaults to 1e-12 m (positions) and 1e-10 m/s (velocities);
+    ``max_step`` keeps the integrator from stepping over the onset of a
+    contact. Returns ``x`` (n, 24). Raises :class:`IntegrationError` if the
+    solver fails.
+    """
+    from scipy.integrate import solve_ivp
+
+    if atol is None:
+        atol = np.concatenate([np.full(12, 1e-12), np.full(12, 1e-10)])
+    sol = solve_ivp(lambda t, x: model.rhs(t, x, ufun(t)), (t_eval[0], t_eval[-1]), x0,
+                    method=method, t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
+    if not sol.success:
+        raise IntegrationError(f"adaptive integration failed at t = {sol.t[-1]:.6g} s: {sol.message}")
+    return sol.y.T, sol

@@ -1,0 +1,375 @@
+"""Runs of the crane: the step-by-step :class:`CraneStepper` (what the FMU
+wraps) and :func:`simulate` (in-process run with exact deck inputs).
+
+Results are NumPy structured arrays with a ``time`` field and one field per
+output of :data:`OUTPUT_NAMES` (MODEL.md section 6).
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time as _time
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .errors import IntegrationError, ParameterError
+from .integrate import adaptive, check_state, extrapolate, rk4_step
+from .model import INPUT_NAMES, CraneModel
+from .outputs import N_OUT, OUTPUT_INFO, OUTPUT_NAMES, outputs
+from .params import CraneParams, load_params
+from .statics import solve_equilibrium, static_inputs
+
+__all__ = ["CraneStepper", "simulate", "quasi_static", "static_equilibrium", "INPUT_NAMES",
+           "OUTPUT_NAMES", "OUTPUT_INFO", "INPUT_INFO", "write_csv", "results_dtype"]
+
+_IN_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad", "theta": "rad", "phi": "rad"}
+INPUT_INFO: dict[str, tuple[str, str]] = {}
+for _name in INPUT_NAMES:
+    _base = _name.split(".", 1)[1]
+    _coord = _base.split("_")[0]
+    _suffix = "" if "_" not in _base else _base.split("_", 1)[1]
+    _order = {"": 0, "dot": 1, "ddot": 2}[_suffix]
+    if _name.startswith("deck."):
+        _unit = _IN_UNITS[_coord]
+        _what = f"deck pose {_coord} of {{D}} in {{0}}"
+    else:
+        _unit = "m"
+        _what = f"drive displacement {_coord} of leg {_coord[-1]} along X of {{D}}"
+    _unit = _unit if _order == 0 else f"{_unit}/s" if _order == 1 else f"{_unit}/s2"
+    INPUT_INFO[_name] = (_unit, _what + ("", ", first time derivative", ", second time derivative")[_order])
+
+InputFn = Callable[[float], np.ndarray]
+
+
+def results_dtype() -> np.dtype:
+    """dtype of a results array: ``time`` then every output name."""
+    return np.dtype([("time", float)] + [(n, float) for n in OUTPUT_NAMES])
+
+
+def _check_inputs(u: np.ndarray, t: float) -> None:
+    bad = ~np.isfinite(u)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise IntegrationError(f"input '{INPUT_NAMES[i]}' = {u[i]!r} is not finite at t = {t:.6g} s")
+
+
+def static_equilibrium(params: CraneParams | None = None, u: np.ndarray | None = None,
+                       *, quasi: bool = False, q0: np.ndarray | None = None, t: float = 0.0) -> dict[str, float]:
+    """Static (or quasi-static) equilibrium as ``{output name: value}``.
+
+    Parameters
+    ----------
+    params : CraneParams, optional (defaults)
+    u : (24,) inputs, optional: deck level at ``z = 36 m``, ``delta = 0`` by default.
+    quasi : bool
+        Keep the deck's velocities and accelerations (d'Alembert loads);
+        otherwise the deck is at rest in its pose.
+    """
+    params = load_params() if params is None else params
+    model = CraneModel(params)
+    if u is None:
+        u = np.zeros(24)
+        u[2] = 36.0
+    u = np.asarray(u, dtype=float)
+    us = u if quasi else static_inputs(u)
+    q, _ = solve_equilibrium(model, us, q0=q0, t=t)
+    return dict(zip(OUTPUT_NAMES, outputs(model, np.concatenate([q, np.zeros(12)]), us)))
+
+
+class CraneStepper:
+    """The crane advanced one communication step at a time (what the FMU wraps).
+
+    Parameters
+    ----------
+    params : CraneParams
+    t0 : float
+        Start time, s.
+    u0 : (24,) ndarray
+        Inputs at ``t0`` in the order of :data:`INPUT_NAMES`. The start state
+        is the static equilibrium at the deck pose of ``t0`` with
+        ``q_dot = 0`` relative to the deck.
+
+    Notes
+    -----
+    :meth:`do_step` integrates ``t -> t + H`` with ``ceil(H / solver.step)``
+    equal RK4 sub-steps, the inputs extrapolated from their values and
+    derivatives at ``t``. The whole state (time, ``x``, inputs) is one array
+    (:meth:`get_state`); the force laws have no memory, so nothing else
+    needs saving.
+    """
+
+    STATE_SIZE = 1 + 24 + 24
+
+    def __init__(self, params: CraneParams, t0: float, u0: np.ndarray):
+        self.model = CraneModel(params)
+        u0 = np.asarray(u0, dtype=float).copy()
+        _check_inputs(u0, t0)
+        q, _ = solve_equilibrium(self.model, static_inputs(u0), t=t0)
+        self._t = float(t0)
+        self._x = np.concatenate([q, np.zeros(12)])
+        self._u = u0
+
+    @property
+    def time(self) -> float:
+        return self._t
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._x.copy()
+
+    def do_step(self, t: float, H: float, u: np.ndarray) -> None:
+        """Advance from ``t`` to ``t + H`` with inputs ``u`` (24,) given at ``t``.
+
+        Raises
+        ------
+        IntegrationError
+            Non-finite input, ``H <= 0``, or a state that becomes non-finite or
+            leaves the sane envelope; the message gives the time. The state is
+            left at its value before the step.
+        """
+        u = np.asarray(u, dtype=float).copy()
+        _check_inputs(u, t)
+        if not (H > 0.0 and math.isfinite(H)):
+            raise IntegrationError(f"communication step H = {H!r} at t = {t:.6g} s: allowed range is > 0")
+        model = self.model
+        h = model.params.solver.step
+        n = max(1, math.ceil(H / h * (1.0 - 1e-9)))
+        hs = H / n
+        x = self._x
+        ufun = lambda s: extrapolate(u, s - t)  # noqa: E731
+        for j in range(n):
+            tj = t + j * hs
+            x = rk4_step(model, tj, x, hs, ufun)
+            if not np.all(np.isfinite(x)):
+                raise IntegrationError(f"the state became non-finite at t = {tj + hs:.6g} s (diverged)")
+        check_state(model, t + H, x)
+        self._x = x
+        self._t = t + H
+        self._u = extrapolate(u, H)
+
+    def outputs(self) -> np.ndarray:
+        """Outputs (len(OUTPUT_NAMES),) at the current time."""
+        return outputs(self.model, self._x, self._u)
+
+    def get_state(self) -> np.ndarray:
+        """Copy of the whole state: ``[time, x (24), inputs (24)]``."""
+        return np.concatenate([[self._t], self._x, self._u])
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Restore a state from :meth:`get_state`."""
+        state = np.asarray(state, dtype=float)
+        if state.shape != (self.STATE_SIZE,):
+            raise ParameterError(f"state has shape {state.shape}: expected ({self.STATE_SIZE},)")
+        self._t = float(state[0])
+        self._x = state[1:25].copy()
+        self._u = state[25:].copy()
+
+
+def _deck_inputs(deck, drive: InputFn | None) -> InputFn:
+    def ufun(t: float) -> np.ndarray:
+        u = np.zeros(24)
+        u[:18] = deck.signals(t)
+        if drive is not None:
+            u[18:] = drive(t)
+        return u
+    return ufun
+
+
+class _Progress:
+    """A text progress bar on stderr for runs that take more than ~2 s."""
+
+    def __init__(self, total: float, enabled: bool):
+        self.total, self.enabled = total, enabled
+        self.start = _time.perf_counter()
+        self.shown = False
+        self.last = 0.0
+
+    def update(self, done: float) -> None:
+        if not self.enabled:
+            return
+        now = _time.perf_counter()
+        if now - self.start < 2.0 or now - self.last < 0.5:
+            return
+        self.last = now
+        frac = min(1.0, done / self.total) if self.total > 0 else 1.0
+        bar = "#" * int(30 * frac)
+        eta = (now - self.start) * (1 - frac) / frac if frac > 0 else float("nan")
+        sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f} %  t = {done:8.2f} s  eta {eta:6.1f} s")
+        sys.stderr.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _stride(output_interval: float, h: float) -> int:
+    k = round(output_interval / h)
+    if k < 1 or abs(k * h - output_interval) > 1e-9 * output_interval:
+        raise ParameterError(
+            f"output_interval = {output_interval!r} s must be a positive multiple of the step h = {h!r} s")
+    return k
+
+
+def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0.0,
+             drive: InputFn | None = None, output_interval: float | None = None, method: str = "rk4",
+             step: float | None = None, rtol: float = 1e-10, csv_path: str | Path | None = None,
+             progress: bool = False) -> np.ndarray:
+    """Simulate the crane with exact deck inputs.
+
+    Parameters
+    ----------
+    params : CraneParams or None (defaults)
+    deck : object with ``signals(t) -> (18,)``, e.g. :class:`deck_motion.DeckMotion`
+    duration : float, s
+    t0 : float, s
+        Start time; the crane starts in static equilibrium at the deck pose of ``t0``.
+    drive : callable ``t -> (6,)``, optional
+        ``delta1, delta1_dot, delta1_ddot, delta4, delta4_dot, delta4_ddot`` (m, m/s, m/s^2); 0 if omitted.
+    output_interval : float, s, optional
+        Multiple of the step; ``max(step, 0.01 s)`` rounded to a multiple by default.
+    method : ``"rk4"`` (constant step ``solver.step`` or ``step``) or ``"adaptive"``
+        (scipy DOP853 with ``rtol``; the reference for verification).
+    csv_path : path, optional
+        Stream the results to this CSV; written to ``<name>.partial`` and
+        renamed when complete, so a crash leaves the old file or the new one;
+        on failure the rows computed so far stay in ``<name>.partial``.
+    progress : bool
+        Text progress bar on stderr for runs longer than a few seconds.
+
+    Returns
+    -------
+    numpy structured array with fields ``time`` and :data:`OUTPUT_NAMES`.
+
+    Raises
+    ------
+    IntegrationError, StaticsError, ParameterError
+    """
+    params = load_params() if params is None else params
+    if not (duration > 0 and math.isfinite(duration)):
+        raise ParameterError(f"duration = {duration!r} s: allowed range is > 0")
+    model = CraneModel(params)
+    h = params.solver.step if step is None else float(step)
+    if not h > 0:
+        raise ParameterError(f"step = {h!r} s: allowed range is > 0")
+    if method not in ("rk4", "adaptive"):
+        raise ParameterError(f"method = {method!r}: allowed values are 'rk4', 'adaptive'")
+    if output_interval is None:
+        output_interval = h * max(1, round(0.01 / h))
+    stride = _stride(output_interval, h)
+    n_steps = int(round(duration / h))
+    if abs(n_steps * h - duration) > 1e-9 * duration:
+        raise ParameterError(f"duration = {duration!r} s must be a multiple of the step h = {h!r} s")
+    n_out = n_steps // stride + 1
+    ufun = _deck_inputs(deck, drive)
+    u0 = ufun(t0)
+    _check_inputs(u0, t0)
+    q, _ = solve_equilibrium(model, static_inputs(u0), t=t0)
+    x = np.concatenate([q, np.zeros(12)])
+
+    res = np.zeros(n_out, dtype=results_dtype())
+    view = res.view(float).reshape(n_out, N_OUT + 1)
+    writer = _CsvStream(csv_path) if csv_path is not None else None
+    bar = _Progress(duration, progress)
+    try:
+        if method == "adaptive":
+            times = t0 + np.arange(n_out) * stride * h
+            xs, _ = adaptive(model, times, x, ufun, rtol=rtol)
+            for i, (t, xi) in enumerate(zip(times, xs)):
+                view[i, 0] = t
+                view[i, 1:] = outputs(model, xi, ufun(t))
+                if writer:
+                    writer.row(view[i])
+        else:
+            view[0, 0] = t0
+            view[0, 1:] = outputs(model, x, u0)
+            if writer:
+                writer.row(view[0])
+            i = 0
+            for k in range(n_steps):
+                t = t0 + k * h
+                x = rk4_step(model, t, x, h, ufun)
+                if (k + 1) % stride == 0:
+                    t1 = t0 + (k + 1) * h
+                    check_state(model, t1, x)
+                    i += 1
+                    view[i, 0] = t1
+                    view[i, 1:] = outputs(model, x, ufun(t1))
+                    if writer:
+                        writer.row(view[i])
+                    bar.update(t1 - t0)
+    except BaseException:
+        bar.close()
+        if writer:
+            writer.abort()
+        raise
+    bar.close()
+    if writer:
+        writer.commit()
+    return res
+
+
+def quasi_static(params: CraneParams | None, deck, times: Sequence[float], *,
+                 drive: InputFn | None = None) -> np.ndarray:
+    """Quasi-static outputs at ``times`` (deck pose and accelerations, d'Alembert).
+
+    Newton is warm-started from the previous time. Returns a structured array
+    like :func:`simulate`.
+    """
+    params = load_params() if params is None else params
+    model = CraneModel(params)
+    ufun = _deck_inputs(deck, drive)
+    times = np.asarray(times, dtype=float)
+    res = np.zeros(times.size, dtype=results_dtype())
+    view = res.view(float).reshape(times.size, N_OUT + 1)
+    q = None
+    for i, t in enumerate(times):
+        u = ufun(t)
+        q, _ = solve_equilibrium(model, u, q0=q, t=t)
+        view[i, 0] = t
+        view[i, 1:] = outputs(model, np.concatenate([q, np.zeros(12)]), u)
+    return res
+
+
+class _CsvStream:
+    """Rows streamed to ``path.partial``; renamed to ``path`` on commit."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = self.path.with_name(self.path.name + ".partial")
+        self.fh = open(self.tmp, "w", newline="")
+        self.fh.write(",".join(("time",) + OUTPUT_NAMES) + "\n")
+
+    def row(self, values: np.ndarray) -> None:
+        self.fh.write(",".join(f"{v:.12g}" for v in values) + "\n")
+
+    def commit(self) -> None:
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+        self.fh.close()
+        os.replace(self.tmp, self.path)
+
+    def abort(self) -> None:
+        self.fh.flush()
+        self.fh.close()
+
+
+def write_csv(path: str | Path, results: np.ndarray) -> Path:
+    """Write a structured results array to CSV atomically (temp file + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    names = results.dtype.names
+    with open(tmp, "w", newline="") as fh:
+        fh.write(",".join(names) + "\n")
+        for row in results:
+            fh.write(",".join(f"{row[n]:.12g}" for n in names) + "\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return path
