@@ -1,0 +1,198 @@
+"""PythonFMU slave of the deck motion (MODEL.md section 7), model name ``deck_motion``.
+
+A thin adapter over `deck_motion.DeckMotion`: parameters in, the 18 deck
+signals out.  Build it with ``bopcrane_fmu.build.build_fmu`` (or ``build_all``).
+
+FMI behaviour
+-------------
+- ``__init__`` only registers variables with their defaults: it cannot fail
+  (PythonFMU instantiates the slave at build time to read start values).
+- ``exit_initialization_mode`` builds the `DeckMotion` and sets the outputs at
+  the start time.  PythonFMU 0.7 ignores the return value of this call and
+  turns any exception into fmi2Fatal (and frees the Python instance), so a bad
+  parameter is *logged* with status fmi2Error, naming parameter, value and
+  allowed range, the outputs become NaN and every later ``do_step`` returns
+  False, which the wrapper reports as fmi2Discard, with the message again.
+- ``do_step(t, H)`` sets the outputs at ``t + H`` and returns True.
+
+``sea.heading`` is a Real (degrees) rather than an Integer: FMI 2.0 gives
+units only to Reals, so a Real carries ``unit="deg"`` (a master or SSP
+parameter set can see it is not radians), SSP parameter sets bind headings as
+Reals naturally, and the allowed set {0, 45, 90} is checked at initialisation
+either way.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+from deck_motion import CONDITIONS, DECK_SIGNAL_NAMES, HEADINGS, DeckMotion, DeckMotionError
+
+_POSE_UNITS = ("m", "m", "m", "rad", "rad", "rad")
+_POSE_WORDS = ("surge (x)", "sway (y)", "heave (z)", "yaw (psi)", "pitch (theta)", "roll (phi)")
+
+
+def _signal_units():
+    units = {}
+    for i, name in enumerate(DECK_SIGNAL_NAMES):
+        base = _POSE_UNITS[i % 6]
+        units[name] = base if i < 6 else (f"{base}/s" if i < 12 else f"{base}/s2")
+    return units
+
+
+def _signal_description(i: int) -> str:
+    what = ("position", "velocity", "acceleration")[i // 6]
+    return f"Deck {_POSE_WORDS[i % 6]} {what} of frame {{D}} in {{0}}"
+
+
+# name -> (kind, default, unit or None, description)
+PARAMETERS = {
+    "sea.condition": (Integer, 0, None, "Sea condition of Table 1: 0 operational, 1 survival"),
+    "sea.heading": (Real, 0.0, "deg", "Wave heading of Table 1: 0, 45 or 90 deg"),
+    "sea.period": (Real, 10.0, "s", "Wave period T, > 0"),
+    "deck.z0": (Real, 36.0, "m", "Mean deck height z0"),
+    "ramp.time": (Real, 10.0, "s", "Start-up ramp duration, >= 0 (0: the paper's motion)"),
+    "sea.custom": (Boolean, False, None, "Use the sea.*_amplitude parameters instead of Table 1"),
+    "sea.heave_amplitude": (Real, 0.0, "m", "Heave amplitude a3, used when sea.custom is true"),
+    "sea.pitch_amplitude": (Real, 0.0, "rad", "Pitch amplitude a5, used when sea.custom is true"),
+    "sea.roll_amplitude": (Real, 0.0, "rad", "Roll amplitude a6, used when sea.custom is true"),
+}
+
+
+class DeckMotionSlave(Fmi2Slave):
+    """Deck-motion FMU: Table 1 heave, pitch and roll with a start-up ramp."""
+
+    author = "bopcrane project"
+    description = "Prescribed deck motion (heave, pitch, roll) of the BOP crane vessel, Table 1 with ramp"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = "deck_motion"
+        self.fmu_units = dict(_signal_units())
+        self._motion = None
+        self._error = None
+        self._time = 0.0
+        self._initialized = False
+        for i, name in enumerate(DECK_SIGNAL_NAMES):
+            self._namespace(name).__dict__[name.rpartition(".")[2]] = 0.0
+            self.register_variable(
+                Real(
+                    name,
+                    causality=Fmi2Causality.output,
+                    variability=Fmi2Variability.continuous,
+                    description=_signal_description(i),
+                )
+            )
+        for name, (kind, default, unit, desc) in PARAMETERS.items():
+            self._namespace(name).__dict__[name.rpartition(".")[2]] = default
+            self.register_variable(
+                kind(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed, description=desc)
+            )
+            if unit is not None:
+                self.fmu_units[name] = unit
+        self.deck.z = 36.0  # consistent with deck.z0 before initialisation
+
+    def _namespace(self, dotted: str) -> SimpleNamespace:
+        """The nested attribute holder of a dotted name (``deck.z`` -> ``self.deck``)."""
+        owner = self
+        for part in dotted.split(".")[:-1]:
+            if not hasattr(owner, part):
+                setattr(owner, part, SimpleNamespace())
+            owner = getattr(owner, part)
+        return owner
+
+    def _value(self, dotted: str):
+        return getattr(self._namespace(dotted), dotted.rpartition(".")[2])
+
+    # ------------------------------------------------------------------ model
+
+    def _make_motion(self) -> DeckMotion:
+        """DeckMotion from the parameters; raises DeckMotionError naming the FMU parameter."""
+        period = self._value("sea.period")
+        z0 = self._value("deck.z0")
+        ramp = self._value("ramp.time")
+        opts = dict(period=period, z0=z0, ramp_time=ramp)
+        if not (math.isfinite(period) and period > 0):
+            raise DeckMotionError(f"sea.period = {period!r} s is out of range; allowed: finite and > 0 s")
+        if not (math.isfinite(ramp) and ramp >= 0):
+            raise DeckMotionError(f"ramp.time = {ramp!r} s is out of range; allowed: finite and >= 0 s")
+        if not math.isfinite(z0):
+            raise DeckMotionError(f"deck.z0 = {z0!r} m is not finite; allowed: a finite real in m")
+        if self._value("sea.custom"):
+            amps = []
+            for name in ("sea.heave_amplitude", "sea.pitch_amplitude", "sea.roll_amplitude"):
+                v = self._value(name)
+                if not math.isfinite(v):
+                    raise DeckMotionError(f"{name} = {v!r} is not finite; allowed: a finite real")
+                amps.append(v)
+            return DeckMotion(*amps, **opts)
+        cond = int(self._value("sea.condition"))
+        if not 0 <= cond < len(CONDITIONS):
+            raise DeckMotionError(
+                f"sea.condition = {cond} is out of range; allowed: "
+                + ", ".join(f"{i} ({c})" for i, c in enumerate(CONDITIONS))
+            )
+        heading = self._value("sea.heading")
+        if heading not in HEADINGS:
+            raise DeckMotionError(
+                f"sea.heading = {heading!r} deg is not in Table 1; allowed: "
+                + ", ".join(str(h) for h in HEADINGS)
+                + " deg"
+            )
+        return DeckMotion.from_table(cond, heading, **opts)
+
+    def _set_outputs(self, t: float) -> None:
+        values = self._motion.signals(t) if self._motion is not None else [math.nan] * 18
+        for name, v in zip(DECK_SIGNAL_NAMES, values):
+            setattr(self.deck, name.rpartition(".")[2], float(v))
+
+    # ------------------------------------------------------------ FMI calls
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._time = float(start_time)
+
+    def exit_initialization_mode(self):
+        self._initialized = True
+        try:
+            self._motion = self._make_motion()
+            self._error = None
+        except DeckMotionError as e:
+            self._motion = None
+            self._error = f"deck_motion: invalid parameter: {e}"
+            self.log(self._error, Fmi2Status.error)
+        self._set_outputs(self._time)
+        return self._error is None
+
+    def do_step(self, current_time, step_size):
+        if self._motion is None:
+            msg = self._error or "deck_motion: do_step called before initialisation"
+            self.log(f"{msg} (doStep at t = {current_time!r} s refused)", Fmi2Status.error)
+            return False
+        t = current_time + step_size
+        self._set_outputs(t)
+        self._time = t
+        return True
+
+    # FMU state: every variable, the time and the error; the motion is rebuilt.
+    def _get_fmu_state(self):
+        return {
+            "vars": {v.name: v.getter() for v in self.vars.values()},
+            "time": self._time,
+            "error": self._error,
+            "initialized": self._initialized,
+        }
+
+    def _set_fmu_state(self, state):
+        for v in self.vars.values():
+            if v.name in state["vars"] and v.setter is not None:
+                v.setter(state["vars"][v.name])
+        self._time = state["time"]
+        self._error = state["error"]
+        self._initialized = state["initialized"]
+        self._motion = None
+        if self._initialized and self._error is None:
+            self._motion = self._make_motion()

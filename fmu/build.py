@@ -1,0 +1,429 @@
+"""Build the project's FMI 2.0 co-simulation FMUs with PythonFMU, then fix them up.
+
+PythonFMU (0.7) writes a model description that `fmpy.validate_fmu` accepts
+only partly: it has no units (its variables take no unit argument), no
+``ModelStructure/InitialUnknowns``, a random GUID and a time stamp.  This
+module wraps ``pythonfmu.builder.FmuBuilder.build_FMU`` and then
+
+- adds ``<UnitDefinitions>`` (SI base-unit exponents) and ``unit="..."`` on
+  every Real variable named in the slave's ``fmu_units`` dict
+  (variable name -> unit string);
+- fills ``ModelStructure``: ``Outputs`` and ``InitialUnknowns`` (every output
+  with initial ``calculated``/``approx``, every calculatedParameter), without
+  ``dependencies`` attributes, which FMI 2.0 reads as "may depend on all
+  knowns" (always true, never a wrong promise to a master);
+- refuses to build when a variable has no description;
+- drops ``generationDateAndTime`` and sets a deterministic GUID: a hash of the
+  model description with the GUID blanked *and* of every other file of the
+  FMU, so identical sources give a byte-identical FMU while any change of
+  code gives a new GUID (masters cache by GUID);
+- writes the zip deterministically: sorted entries, fixed time stamps and
+  permissions, no ``__pycache__``.
+
+The FMU runs in any Python where numpy and scipy import: the project packages
+``bopcrane`` and ``deck_motion`` travel in ``resources/``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import inspect
+import math
+import re
+import shutil
+import sys
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from typing import Dict, Iterable, Mapping, Optional
+from xml.etree import ElementTree as ET
+
+__all__ = [
+    "BuildError",
+    "build_fmu",
+    "build_all",
+    "fix_model_description",
+    "unit_exponents",
+    "PROJECT_ROOT",
+    "DECK_SLAVE",
+    "CRANE_SLAVE",
+]
+
+HERE = Path(__file__).resolve().parent
+#: Root of the source tree (the folder holding ``bopcrane/``, ``deck_motion/``, ``fmu/``).
+PROJECT_ROOT = HERE.parent
+DECK_SLAVE = PROJECT_ROOT / "deck_motion" / "slave.py"
+CRANE_SLAVE = HERE / "crane_slave.py"
+
+#: Capabilities set in ``<CoSimulation>`` for every FMU of the project.
+DEFAULT_OPTIONS = {
+    "canHandleVariableCommunicationStepSize": True,
+    "canGetAndSetFMUstate": True,
+    "canSerializeFMUstate": True,
+}
+
+_FIXED_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built or its model description fixed."""
+
+
+# --------------------------------------------------------------------------- units
+
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+# symbol -> (exponents over _BASE, factor to SI)
+_SYMBOLS: Dict[str, tuple] = {
+    "kg": ({"kg": 1}, 1.0),
+    "g": ({"kg": 1}, 1e-3),
+    "t": ({"kg": 1}, 1e3),
+    "m": ({"m": 1}, 1.0),
+    "mm": ({"m": 1}, 1e-3),
+    "s": ({"s": 1}, 1.0),
+    "A": ({"A": 1}, 1.0),
+    "K": ({"K": 1}, 1.0),
+    "mol": ({"mol": 1}, 1.0),
+    "cd": ({"cd": 1}, 1.0),
+    "rad": ({"rad": 1}, 1.0),
+    "deg": ({"rad": 1}, math.pi / 180.0),
+    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0),
+    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
+    "Pa": ({"kg": 1, "m": -1, "s": -2}, 1.0),
+    "Hz": ({"s": -1}, 1.0),
+    "1": ({}, 1.0),
+}
+_TOKEN = re.compile(r"^([A-Za-z]+|1)(-?\d+)?$")
+
+
+def unit_exponents(unit: str) -> tuple:
+    """SI base-unit exponents and factor of a unit string.
+
+    Parameters
+    ----------
+    unit : str
+        Products with ``.``, one optional ``/`` for the denominator, integer
+        powers as suffixes: ``"m/s2"``, ``"N.s/m"``, ``"kg.m2"``, ``"deg"``, ``"1"``.
+
+    Returns
+    -------
+    (dict, float)
+        Exponents keyed by base unit (``kg, m, s, A, K, mol, cd, rad``), nonzero
+        only, and the factor to SI.
+
+    Raises
+    ------
+    BuildError
+        On a symbol this table does not know.
+    """
+    num, _, den = unit.partition("/")
+    exps: Dict[str, int] = {}
+    factor = 1.0
+    for part, sign in ((num, 1), (den, -1)):
+        if not part:
+            continue
+        for tok in part.split("."):
+            m = _TOKEN.match(tok)
+            if m is None or m.group(1) not in _SYMBOLS:
+                raise BuildError(f"unit {unit!r}: unknown symbol {tok!r}; known: {', '.join(_SYMBOLS)}")
+            power = sign * int(m.group(2) or 1)
+            e, f = _SYMBOLS[m.group(1)]
+            factor *= f**power
+            for k, v in e.items():
+                exps[k] = exps.get(k, 0) + v * power
+    return {k: v for k, v in exps.items() if v != 0}, factor
+
+
+# ------------------------------------------------------------ model description fix
+
+
+def fix_model_description(
+    xml: bytes,
+    *,
+    model_name: str,
+    units: Mapping[str, str],
+    guid: str = "",
+) -> bytes:
+    """Return the fixed ``modelDescription.xml`` (see the module docstring).
+
+    Parameters
+    ----------
+    xml : bytes
+        Model description as written by PythonFMU.
+    model_name : str
+        Model name and model identifier to set.
+    units : mapping
+        Variable name -> unit string, for Real variables.
+    guid : str
+        GUID to write; ``""`` to get the blanked text that is hashed.
+
+    Raises
+    ------
+    BuildError
+        A variable without description, a unit on a non-Real variable or on a
+        variable that does not exist.
+    """
+    root = ET.fromstring(xml)
+    root.set("modelName", model_name)
+    root.set("guid", guid)
+    root.attrib.pop("generationDateAndTime", None)
+    cs = root.find("CoSimulation")
+    if cs is None:
+        raise BuildError("model description has no <CoSimulation> element")
+    cs.set("modelIdentifier", model_name)
+
+    variables = root.find("ModelVariables")
+    svs = list(variables) if variables is not None else []
+    names = {sv.get("name") for sv in svs}
+    unknown = sorted(set(units) - names)
+    if unknown:
+        raise BuildError(f"units given for variables that do not exist: {unknown}")
+
+    used_units = set()
+    missing_desc = []
+    outputs, initial_unknowns = [], []
+    for index, sv in enumerate(svs, start=1):
+        name = sv.get("name")
+        if not (sv.get("description") or "").strip():
+            missing_desc.append(name)
+        if name in units:
+            real = sv.find("Real")
+            if real is None:
+                raise BuildError(f"variable {name!r} has a unit but is not Real (FMI 2.0 allows units on Real only)")
+            real.set("unit", units[name])
+            used_units.add(units[name])
+        causality = sv.get("causality", "local")
+        initial = sv.get("initial")
+        if causality == "output":
+            outputs.append(index)
+            if initial in (None, "calculated", "approx") and sv.get("variability") != "constant":
+                initial_unknowns.append(index)
+        elif causality == "calculatedParameter":
+            initial_unknowns.append(index)
+    if missing_desc:
+        raise BuildError(f"variables without description: {missing_desc}")
+
+    # <UnitDefinitions> goes right after <CoSimulation> (fmi2ModelDescription.xsd order)
+    for old in root.findall("UnitDefinitions"):
+        root.remove(old)
+    if used_units:
+        ud = ET.Element("UnitDefinitions")
+        for u in sorted(used_units):
+            exps, factor = unit_exponents(u)
+            attrs = {k: str(exps[k]) for k in _BASE if k in exps}
+            if factor != 1.0:
+                attrs["factor"] = repr(factor)
+            ET.SubElement(ET.SubElement(ud, "Unit", name=u), "BaseUnit", attrs)
+        root.insert(list(root).index(cs) + 1, ud)
+
+    for old in root.findall("ModelStructure"):
+        root.remove(old)
+    ms = ET.SubElement(root, "ModelStructure")
+    if outputs:
+        node = ET.SubElement(ms, "Outputs")
+        for i in outputs:
+            ET.SubElement(node, "Unknown", index=str(i))
+    if initial_unknowns:
+        node = ET.SubElement(ms, "InitialUnknowns")
+        for i in initial_unknowns:
+            ET.SubElement(node, "Unknown", index=str(i))
+
+    ET.indent(root, space="  ")
+    text = ET.tostring(root, encoding="unicode")
+    return ('<?xml version="1.0" encoding="UTF-8"?>\n' + text + "\n").encode("utf-8")
+
+
+# ------------------------------------------------------------------------ building
+
+
+def _load_slave_class(script: Path, module_name: str):
+    from pythonfmu import Fmi2Slave
+
+    spec = importlib.util.spec_from_file_location(module_name, script)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        sys.modules.pop(module_name, None)
+    classes = [
+        obj
+        for obj in vars(module).values()
+        if inspect.isclass(obj)
+        and issubclass(obj, Fmi2Slave)
+        and obj.__module__ == module_name
+        and not inspect.isabstract(obj)
+    ]
+    if len(classes) != 1:
+        raise BuildError(f"{script}: expected exactly one concrete Fmi2Slave class, found {classes}")
+    return classes[0]
+
+
+def _ignore_pycache(_dir, names):
+    return [n for n in names if n == "__pycache__" or n.endswith((".pyc", ".pyo"))]
+
+
+def build_fmu(
+    slave_script: Path,
+    out_dir: Path,
+    *,
+    model_name: str,
+    project_files: Iterable[Path],
+    options: Optional[Mapping[str, bool]] = None,
+) -> Path:
+    """Build ``out_dir/<model_name>.fmu`` from a PythonFMU slave script.
+
+    Parameters
+    ----------
+    slave_script : Path
+        Python file holding one concrete ``pythonfmu.Fmi2Slave`` subclass.  It
+        may carry ``fmu_units`` (dict variable name -> unit string).  Inside
+        the FMU it becomes the module ``<model_name>_slave`` (a name unique per
+        FMU: FMUs loaded into one process share one interpreter and its
+        ``sys.modules``).
+    out_dir : Path
+        Output folder, created if missing.
+    model_name : str
+        Model name and identifier (the binary is named after it).
+    project_files : list of Path
+        Packages or files copied into ``resources/`` (importable there).
+    options : mapping, optional
+        ``<CoSimulation>`` capability flags; defaults to `DEFAULT_OPTIONS`.
+
+    Returns
+    -------
+    Path
+        The FMU file.
+
+    Raises
+    ------
+    BuildError
+        On a missing file, a slave without a unique class, a variable without
+        description, an unknown unit.
+    """
+    from pythonfmu.builder import FmuBuilder
+
+    slave_script = Path(slave_script).resolve()
+    out_dir = Path(out_dir)
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", model_name):
+        raise BuildError(f"model_name = {model_name!r} is not a valid identifier")
+    if not slave_script.is_file():
+        raise BuildError(f"slave script {slave_script} does not exist")
+    opts = dict(DEFAULT_OPTIONS if options is None else options)
+    module_name = f"{model_name}_slave"
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    with tempfile.TemporaryDirectory(prefix=f"bopcrane_fmu_{model_name}_") as tmp:
+        tmp = Path(tmp)
+        stage = tmp / "script"
+        stage.mkdir()
+        script = stage / f"{module_name}.py"
+        shutil.copyfile(slave_script, script)
+        proj = tmp / "project"
+        proj.mkdir()
+        staged = []
+        for p in project_files:
+            p = Path(p)
+            if not p.exists():
+                raise BuildError(f"project file {p} does not exist")
+            dest = proj / p.name
+            if p.is_dir():
+                shutil.copytree(p, dest, ignore=_ignore_pycache)
+            else:
+                shutil.copyfile(p, dest)
+            staged.append(dest)
+
+        cls = _load_slave_class(script, module_name)
+        try:
+            instance = cls(instance_name="build", resources=str(stage))
+        except Exception as e:  # the slave's __init__ must not fail: report it as a build error
+            raise BuildError(f"{slave_script}: instantiating {cls.__name__} failed: {e!r}") from e
+        units = dict(getattr(instance, "fmu_units", {}) or {})
+
+        saved_path = list(sys.path)
+        sys.modules.pop(module_name, None)
+        try:
+            raw = FmuBuilder.build_FMU(script, dest=tmp / "raw", project_files=staged, **opts)
+        except Exception as e:
+            raise BuildError(f"pythonfmu failed to build {slave_script}: {e!r}") from e
+        finally:
+            sys.path[:] = saved_path
+            sys.modules.pop(module_name, None)
+
+        with zipfile.ZipFile(raw) as zin:
+            entries = {}
+            old_id = None
+            for info in zin.infolist():
+                name = info.filename
+                if info.is_dir() or "__pycache__" in name.split("/") or name.endswith((".pyc", ".pyo")):
+                    continue
+                if name == "modelDescription.xml":
+                    md_raw = zin.read(info)
+                    continue
+                if name.startswith("binaries/"):
+                    folder, _, fname = name.rpartition("/")
+                    stem, dot, ext = fname.partition(".")
+                    old_id = stem
+                    name = f"{folder}/{model_name}{dot}{ext}"
+                entries[name] = zin.read(info)
+
+    md_blank = fix_model_description(md_raw, model_name=model_name, units=units, guid="")
+    h = hashlib.sha256(md_blank)
+    for name in sorted(entries):
+        h.update(name.encode() + b"\0" + hashlib.sha256(entries[name]).digest())
+    guid = "{" + str(uuid.UUID(bytes=h.digest()[:16])) + "}"
+    entries["modelDescription.xml"] = fix_model_description(md_raw, model_name=model_name, units=units, guid=guid)
+
+    fmu = out_dir / f"{model_name}.fmu"
+    tmp_fmu = fmu.with_suffix(".fmu.part")
+    with zipfile.ZipFile(tmp_fmu, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=_FIXED_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3
+            info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
+            zout.writestr(info, entries[name])
+    tmp_fmu.replace(fmu)
+    return fmu
+
+
+def build_all(out_dir: Path) -> Dict[str, Path]:
+    """Build ``deck_motion.fmu`` and ``bopcrane.fmu`` into ``out_dir``.
+
+    Returns
+    -------
+    dict
+        ``{"deck_motion": path, "bopcrane": path}``.
+    """
+    project = [PROJECT_ROOT / "bopcrane", PROJECT_ROOT / "deck_motion"]
+    return {
+        "deck_motion": build_fmu(
+            DECK_SLAVE, out_dir, model_name="deck_motion", project_files=[PROJECT_ROOT / "deck_motion"]
+        ),
+        "bopcrane": build_fmu(CRANE_SLAVE, out_dir, model_name="bopcrane", project_files=project),
+    }
+
+
+def main(argv=None) -> int:
+    """``python -m bopcrane_fmu.build OUT_DIR``: build both FMUs and validate them."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("out_dir", type=Path)
+    args = parser.parse_args(argv)
+    from fmpy.validation import validate_fmu
+
+    status = 0
+    for name, path in build_all(args.out_dir).items():
+        problems = validate_fmu(str(path))
+        print(f"{path}: {len(problems)} problem(s)")
+        for p in problems:
+            print(f"  {p}")
+        status |= bool(problems)
+    return status
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,120 @@
+"""Shared fixtures: the FMUs are built once per test session into a temp dir."""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+from pathlib import Path
+
+import pytest
+
+
+class LogCapture:
+    """FMI logger callback for `fmpy.fmi2.FMU2Slave` that keeps the messages.
+
+    ``records`` holds ``(status, category, message)`` with status an int
+    (0 ok .. 4 fatal) and category / message as str.
+    """
+
+    def __init__(self):
+        self.records = []
+
+    def __call__(self, component, instance_name, status, category, message):
+        dec = lambda b: b.decode("utf-8", "replace") if isinstance(b, bytes) else str(b)  # noqa: E731
+        self.records.append((int(status), dec(category), dec(message)))
+
+    def messages(self, min_status: int = 0):
+        return [m for s, _, m in self.records if s >= min_status]
+
+
+@pytest.fixture
+def log_capture():
+    return LogCapture()
+
+
+@pytest.fixture(scope="session")
+def fmu_build_dir(tmp_path_factory) -> Path:
+    """Session temp dir holding the built FMUs."""
+    return tmp_path_factory.mktemp("fmus")
+
+
+@pytest.fixture(scope="session")
+def deck_fmu(fmu_build_dir) -> Path:
+    """``deck_motion.fmu``, built once per session."""
+    from bopcrane_fmu.build import DECK_SLAVE, PROJECT_ROOT, build_fmu
+
+    return build_fmu(DECK_SLAVE, fmu_build_dir, model_name="deck_motion", project_files=[PROJECT_ROOT / "deck_motion"])
+
+
+def core_available() -> bool:
+    """True when the crane core's stepper (`bopcrane.simulate`) is importable."""
+    try:
+        return importlib.util.find_spec("bopcrane.simulate") is not None
+    except ImportError:
+        return False
+
+
+@pytest.fixture(scope="session")
+def crane_fmu(fmu_build_dir) -> Path:
+    """``bopcrane.fmu``, built once per session (skips while the core is not in)."""
+    if not core_available():
+        pytest.skip("bopcrane.simulate (the crane core's stepper) is not there yet")
+    from bopcrane_fmu.build import CRANE_SLAVE, PROJECT_ROOT, build_fmu
+
+    return build_fmu(
+        CRANE_SLAVE,
+        fmu_build_dir,
+        model_name="bopcrane",
+        project_files=[PROJECT_ROOT / "bopcrane", PROJECT_ROOT / "deck_motion"],
+    )
+
+
+@pytest.fixture(scope="session")
+def unpacked(tmp_path_factory):
+    """Return a function that extracts an FMU once and gives its folder."""
+    cache = {}
+
+    def _unpack(fmu: Path) -> Path:
+        from fmpy import extract
+
+        if fmu not in cache:
+            d = tmp_path_factory.mktemp(fmu.stem + "_x")
+            shutil.rmtree(d)
+            cache[fmu] = Path(extract(str(fmu), unzipdir=str(d)))
+        return cache[fmu]
+
+    return _unpack
+
+
+@pytest.fixture(scope="session")
+def open_slave(unpacked):
+    """Return ``open_slave(fmu, capture, name) -> FMU2Slave`` instantiated with debug logging on.
+
+    PythonFMU 0.7 passes messages to the FMI logger only when logging is on.
+    Callers free the instance (``slave.freeInstance()``).
+    """
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+
+    keep = []  # the ctypes callbacks must outlive the instances
+
+    def _open(fmu: Path, capture: LogCapture, name: str = "inst") -> FMU2Slave:
+        d = unpacked(fmu)
+        md = read_model_description(str(d))
+        slave = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=str(d),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(capture)
+        cb.allocateMemory = defaultCallbacks.allocateMemory
+        cb.freeMemory = defaultCallbacks.freeMemory
+        keep.append(cb)
+        slave.instantiate(callbacks=cb, loggingOn=True)
+        slave.md = md
+        slave.vr = {v.name: v.valueReference for v in md.modelVariables}
+        return slave
+
+    return _open
