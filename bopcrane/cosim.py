@@ -1,0 +1,940 @@
+"""Fixed-step co-simulation master for the BOP crane SSP (FMI 2.0 co-simulation).
+
+The master runs an SSP 1.0 archive (``BOPCrane.ssp``, see ``ssp/``) with FMPy's
+:class:`fmpy.fmi2.FMU2Slave`. FMPy's own ``simulate_ssp`` is not used: it
+ignores parameter bindings, starts connectors at 0 and accumulates time.
+
+What a run does (MODEL.md sections 8 and 10)::
+
+    read + validate SSD (fmpy.ssp.ssd.read_ssd)         extract FMUs
+    instantiate, setupExperiment(t0)
+    set parameters: parameter set -> overrides          (before initialisation)
+    enterInitializationMode
+    propagate connected outputs -> inputs               (in dependency order, deck first)
+    exitInitializationMode, propagate again, record t0
+    k = 0 .. n-1:  t_k = t0 + k H                        (never t += H)
+        Gauss-Seidel (default): for c in order: set inputs of c, c.doStep(t_k, H), get outputs of c
+        Jacobi: set inputs of every c from the outputs at t_k, step every c, then get outputs
+        record post-step values at t_{k+1} every ``output_interval / H`` steps
+
+Per FMU and step there is one ``setReal`` (all connected inputs) and one
+``getReal`` (all recorded outputs) call.
+
+Parameter sets: the ``ssd:ParameterBinding`` elements of a component are
+alternatives named by their ``ssv:ParameterSet`` name (the convention of
+libcosim and ecos). ``parameter_set="operational_45"`` applies, per element,
+the binding of that name; ``None`` applies the first binding of each element
+(what libcosim does by default). Names in a set that the FMU lacks are
+ignored with a warning, as SSP 1.0 prescribes.
+
+Time values: the communication points are ``t0 + k * H``, computed by
+multiplication. libcosim passes ``k * H`` in integer nanoseconds converted to
+seconds, ecos accumulates ``t += H``; :func:`run_ssp` can reproduce either
+(``time_grid``) for bit-level cross-checks with those hosts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import math
+import os
+import sys
+import tempfile
+import time as _time
+import warnings
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import numpy as np
+
+from .errors import BopCraneError, ParameterError
+
+__all__ = [
+    "CosimError",
+    "CosimInputError",
+    "MAIN_OUTPUTS",
+    "SspSystem",
+    "load_ssp",
+    "resolve_parameters",
+    "run_ssp",
+    "read_results_csv",
+    "write_results_csv",
+    "plot_results",
+    "add_cosim_parser",
+    "cmd_cosim",
+]
+
+#: Outputs plotted by :func:`plot_results` (``component.variable``), MODEL.md section 6.
+MAIN_OUTPUTS = (
+    "crane.P1.Fz", "crane.P2.Fz", "crane.P3.Fz", "crane.P4.Fz",
+    "crane.rope1.F", "crane.rope2.F",
+    "crane.guide.Fx_sum", "crane.guide.Fy_sum",
+    "crane.drive.F1", "crane.drive.F4",
+)
+
+_STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
+_SSD_NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+
+
+class CosimInputError(ParameterError):
+    """A bad argument of the master: file, parameter set, step, override."""
+
+
+class CosimError(BopCraneError, RuntimeError):
+    """An FMU failed during a co-simulation.
+
+    Attributes
+    ----------
+    component : str
+        Name of the SSD component whose FMU failed.
+    time : float
+        Communication point (s) at which the failing call started.
+    fmu_message : str
+        What the FMU logged (all messages of status warning or worse, last first
+        if there are many), or "" if it logged nothing.
+    results : numpy.ndarray
+        Structured array with the rows recorded before the failure.
+    csv_path : Path or None
+        Where those rows were written (``out_dir/results.csv``), if anywhere.
+    """
+
+    def __init__(self, component: str, time: float, fmu_message: str, call: str,
+                 results: np.ndarray | None = None, csv_path: Path | None = None):
+        self.component = component
+        self.time = time
+        self.fmu_message = fmu_message
+        self.call = call
+        self.results = results
+        self.csv_path = csv_path
+        msg = f"FMU of component {component!r} failed in {call} at t = {time:.6g} s"
+        if fmu_message:
+            msg += f": {fmu_message}"
+        if results is not None:
+            msg += f" ({len(results)} rows recorded before the failure"
+            msg += f", written to {csv_path})" if csv_path is not None else ")"
+        super().__init__(msg)
+
+
+# --------------------------------------------------------------------------- system
+
+
+@dataclass
+class Variable:
+    """One FMU variable as the master needs it."""
+
+    name: str
+    vr: int
+    type: str  # "Real", "Integer", "Boolean", "String", "Enumeration"
+    causality: str
+    variability: str
+    start: Any
+
+
+@dataclass
+class Component:
+    """An SSD component and its FMU (model description only, no instance)."""
+
+    name: str
+    source: str
+    fmu_path: Path  # extracted .fmu inside the work directory
+    model_description: Any
+    variables: dict[str, Variable]
+    bindings: list[Any]  # fmpy ParameterSet objects, in SSD order
+
+
+@dataclass
+class SspSystem:
+    """The parsed SSP: components, connections, parameter sets, default experiment.
+
+    Build with :func:`load_ssp`; call :meth:`close` (or use as a context
+    manager) to remove the extracted files.
+    """
+
+    path: Path
+    components: dict[str, Component]  # SSD order
+    connections: list[tuple[str, str, str, str]]  # (start element, connector, end element, connector), component-to-component
+    system_connections: list[tuple[str | None, str, str | None, str]]
+    start_time: float
+    stop_time: float | None
+    base_step: float | None
+    workdir: Path
+    _tmp: Any = field(default=None, repr=False)
+
+    @property
+    def parameter_sets(self) -> list[str]:
+        """Names of the parameter sets bound anywhere in the system, first-seen order."""
+        names: list[str] = []
+        for comp in self.components.values():
+            for ps in comp.bindings:
+                if ps.name not in names:
+                    names.append(ps.name)
+        return names
+
+    def order(self) -> list[str]:
+        """Components in dependency order (sources of connections first), SSD order on ties/cycles."""
+        names = list(self.components)
+        deps = {n: {s for s, _, e, _ in self.connections if e == n and s != n} for n in names}
+        done: list[str] = []
+        while len(done) < len(names):
+            ready = [n for n in names if n not in done and deps[n] <= set(done)]
+            if not ready:  # a cycle: keep SSD order for the rest
+                ready = [n for n in names if n not in done][:1]
+            done.append(ready[0])
+        return done
+
+    def close(self) -> None:
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    def __enter__(self) -> "SspSystem":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _md_variables(md) -> dict[str, Variable]:
+    out = {}
+    for v in md.modelVariables:
+        out[v.name] = Variable(v.name, int(v.valueReference), v.type, v.causality, v.variability, v.start)
+    return out
+
+
+def _default_experiment(ssp_path: Path) -> tuple[float, float | None, float | None]:
+    from lxml import etree
+
+    with zipfile.ZipFile(ssp_path) as zf:
+        root = etree.fromstring(zf.read("SystemStructure.ssd"))
+    de = root.find("ssd:DefaultExperiment", _SSD_NS)
+    if de is None:
+        return 0.0, None, None
+    t0 = float(de.get("startTime", 0.0))
+    stop = de.get("stopTime")
+    fsa = de.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", _SSD_NS)
+    base = float(fsa.get("baseStepSize")) if fsa is not None and fsa.get("baseStepSize") else None
+    return t0, (float(stop) if stop is not None else None), base
+
+
+def load_ssp(ssp_path: str | os.PathLike, *, workdir: str | os.PathLike | None = None) -> SspSystem:
+    """Read, validate and extract an SSP archive.
+
+    Parameters
+    ----------
+    ssp_path : path-like
+        The ``.ssp`` file.
+    workdir : path-like, optional
+        Where to extract the FMUs; a temporary directory (removed by
+        :meth:`SspSystem.close`) if omitted.
+
+    Raises
+    ------
+    CosimInputError
+        Missing file, not a zip, or SSD/SSV failing the SSP 1.0 schema.
+    """
+    from fmpy import read_model_description
+    from fmpy.ssp.ssd import Component as SsdComponent, read_ssd
+
+    ssp_path = Path(ssp_path)
+    if not ssp_path.is_file():
+        raise CosimInputError(f"ssp_path: no such file: {ssp_path}")
+    if not zipfile.is_zipfile(ssp_path):
+        raise CosimInputError(f"ssp_path: {ssp_path} is not an SSP archive (zip)")
+    try:
+        ssd = read_ssd(str(ssp_path), validate=True)
+    except Exception as exc:  # fmpy raises bare Exception for schema errors
+        raise CosimInputError(f"{ssp_path}: invalid SSD: {exc}") from exc
+
+    tmp = None
+    if workdir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="bopcrane-cosim-")
+        workdir = tmp.name
+    workdir = Path(workdir)
+    try:
+        components: dict[str, Component] = {}
+        with zipfile.ZipFile(ssp_path) as zf:
+            names = set(zf.namelist())
+            for el in ssd.system.elements:
+                if not isinstance(el, SsdComponent):
+                    raise CosimInputError(f"{ssp_path}: element {el.name!r}: only FMU components are supported")
+                src = el.source
+                if src not in names:
+                    raise CosimInputError(f"{ssp_path}: component {el.name!r}: source {src!r} not in the archive")
+                target = workdir / "fmus" / f"{el.name}.fmu"
+                target.parent.mkdir(parents=True, exist_ok=True)
+                target.write_bytes(zf.read(src))
+                md = read_model_description(str(target), validate=False)
+                if md.coSimulation is None:
+                    raise CosimInputError(f"{ssp_path}: component {el.name!r}: {src} is not a co-simulation FMU")
+                bindings = [ps for b in el.parameterBindings for ps in b.parameterValues]
+                components[el.name] = Component(el.name, src, target, md, _md_variables(md), bindings)
+        conns, sys_conns = [], []
+        for c in ssd.system.connections:
+            if c.startElement is not None and c.endElement is not None:
+                conns.append((c.startElement, c.startConnector, c.endElement, c.endConnector))
+            else:
+                sys_conns.append((c.startElement, c.startConnector, c.endElement, c.endConnector))
+        for s, sc, e, ec in conns:
+            for el, var, role in ((s, sc, "start"), (e, ec, "end")):
+                if el not in components:
+                    raise CosimInputError(f"{ssp_path}: connection {s}.{sc} -> {e}.{ec}: no element {el!r}")
+                if var not in components[el].variables:
+                    raise CosimInputError(
+                        f"{ssp_path}: connection {s}.{sc} -> {e}.{ec}: FMU of {el!r} has no variable {var!r}"
+                        + _near(var, components[el].variables)
+                    )
+        t0, stop, base = _default_experiment(ssp_path)
+    except BaseException:
+        if tmp is not None:
+            tmp.cleanup()
+        raise
+    return SspSystem(ssp_path, components, conns, sys_conns, t0, stop, base, workdir, tmp)
+
+
+def _near(name: str, candidates: Iterable[str]) -> str:
+    close = difflib.get_close_matches(name, list(candidates), n=5, cutoff=0.6)
+    return f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+
+
+def _convert(var: Variable, value: Any, where: str) -> Any:
+    """Convert ``value`` to the Python type of ``var``; raise CosimInputError if it does not fit."""
+    try:
+        if var.type == "Real":
+            out = float(value)
+            if not math.isfinite(out):
+                raise ValueError("not finite")
+            return out
+        if var.type in ("Integer", "Enumeration"):
+            f = float(value)
+            if f != int(f):
+                raise ValueError("not an integer")
+            return int(f)
+        if var.type == "Boolean":
+            if isinstance(value, str):
+                low = value.strip().lower()
+                if low in ("true", "1"):
+                    return True
+                if low in ("false", "0"):
+                    return False
+                raise ValueError("not a boolean")
+            if value in (0, 1, True, False):
+                return bool(value)
+            raise ValueError("not a boolean")
+        if var.type == "String":
+            return str(value)
+    except (TypeError, ValueError) as exc:
+        raise CosimInputError(f"{where}: value {value!r} does not fit {var.type} variable {var.name!r} ({exc})") from None
+    raise CosimInputError(f"{where}: variable {var.name!r} has unsupported type {var.type}")
+
+
+def resolve_parameters(
+    system: SspSystem,
+    parameter_set: str | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """The start values the master sets before initialisation, per component.
+
+    Parameters
+    ----------
+    system : SspSystem
+    parameter_set : str or None
+        Name of the parameter set; ``None`` = the first binding of each component.
+    overrides : mapping, optional
+        ``{"component.variable": value}``, applied after the parameter set.
+
+    Returns
+    -------
+    dict
+        ``{component: {variable: value}}``, values of the variable's Python type,
+        in application order.
+
+    Raises
+    ------
+    CosimInputError
+        Unknown parameter set, unknown or unsettable override name (with near
+        matches), or a value that does not fit the variable.
+    """
+    overrides = dict(overrides or {})
+    if parameter_set is not None:
+        if not isinstance(parameter_set, str):
+            raise CosimInputError(f"parameter_set: expected a str or None, got {parameter_set!r}")
+        available = system.parameter_sets
+        if parameter_set not in available:
+            raise CosimInputError(
+                f"parameter_set: unknown parameter set {parameter_set!r}; the SSP defines {available}"
+                + _near(parameter_set, available)
+            )
+    values: dict[str, dict[str, Any]] = {name: {} for name in system.components}
+    for cname, comp in system.components.items():
+        if not comp.bindings:
+            continue
+        if parameter_set is None:
+            chosen = [comp.bindings[0]]
+        else:
+            chosen = [ps for ps in comp.bindings if ps.name == parameter_set]
+        for ps in chosen:
+            for p in ps.parameters:
+                var = comp.variables.get(p.name)
+                if var is None:
+                    warnings.warn(
+                        f"parameter set {ps.name!r}: component {cname!r} has no variable {p.name!r}; ignored (SSP 1.0)",
+                        stacklevel=3,
+                    )
+                    continue
+                values[cname][p.name] = _convert(var, p.value, f"parameter set {ps.name!r}, {cname}.{p.name}")
+    all_names = [f"{c}.{v}" for c, comp in system.components.items() for v in comp.variables]
+    for key, value in overrides.items():
+        cname, _, vname = str(key).partition(".")
+        comp = system.components.get(cname)
+        var = comp.variables.get(vname) if comp is not None else None
+        if var is None:
+            raise CosimInputError(
+                f"overrides: unknown variable {key!r} (expected 'component.variable', components {list(system.components)})"
+                + _near(str(key), all_names)
+            )
+        if var.causality not in ("parameter", "input") or var.variability == "constant":
+            raise CosimInputError(
+                f"overrides: {key!r} has causality {var.causality!r}, variability {var.variability!r}; "
+                "only parameters and inputs can be set"
+            )
+        values[cname][vname] = _convert(var, value, f"overrides[{key!r}]")
+    return values
+
+
+# --------------------------------------------------------------------------- instances
+
+
+class _Instance:
+    """A live FMU2Slave with its log capture and batched value references."""
+
+    def __init__(self, comp: Component, unzip_root: Path):
+        from fmpy import extract
+        from fmpy.fmi2 import FMU2Slave
+
+        self.comp = comp
+        self.name = comp.name
+        self.messages: list[tuple[str, str, str]] = []  # (status, category, message)
+        unzip = extract(str(comp.fmu_path), unzipdir=str(unzip_root / comp.name))
+        md = comp.model_description
+        self.slave = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=unzip,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=comp.name,
+        )
+        self._callbacks = self._make_callbacks()
+        self.instantiated = False
+        self.failed = False
+
+    def _make_callbacks(self):
+        from fmpy.fmi2 import (
+            calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free,
+        )
+
+        def logger(env, instance_name, status, category, message):
+            label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+            self.messages.append((label, (category or b"").decode("utf-8", "replace"),
+                                  (message or b"").decode("utf-8", "replace").strip()))
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:  # formats the printf-style message natively (as fmpy does for its default callbacks)
+            from ctypes import byref
+
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))
+        except Exception:  # pragma: no cover - fmpy ships the proxy for linux64
+            pass
+        return cb
+
+    def instantiate(self) -> None:
+        self.slave.instantiate(visible=False, callbacks=self._callbacks, loggingOn=True)
+        self.instantiated = True
+
+    def error_text(self, limit: int = 5) -> str:
+        bad = [m for m in self.messages if m[0] not in ("ok",)]
+        if not bad:
+            bad = self.messages
+        bad = bad[-limit:]
+        return " | ".join(f"[{s}] {msg}" for s, _, msg in bad)
+
+    def set_values(self, values: Mapping[str, Any]) -> None:
+        groups: dict[str, tuple[list[int], list[Any]]] = {}
+        for vname, value in values.items():
+            var = self.comp.variables[vname]
+            kind = "Integer" if var.type == "Enumeration" else var.type
+            vrs, vals = groups.setdefault(kind, ([], []))
+            vrs.append(var.vr)
+            vals.append(value)
+        for kind, (vrs, vals) in groups.items():
+            if kind == "Real":
+                self.slave.setReal(vrs, vals)
+            elif kind == "Integer":
+                self.slave.setInteger(vrs, vals)
+            elif kind == "Boolean":
+                self.slave.setBoolean(vrs, vals)
+            elif kind == "String":
+                self.slave.setString(vrs, vals)
+
+    def close(self) -> None:
+        if self.instantiated:
+            try:
+                if not self.failed:
+                    self.slave.terminate()
+            except Exception:
+                pass
+            try:
+                self.slave.freeInstance()
+            except Exception:
+                pass
+            self.instantiated = False
+
+
+@dataclass
+class _Plan:
+    """Batched value references of one instance: what it reads, what it writes."""
+
+    out_vrs: list[int]  # recorded outputs, read with one getReal per step
+    out_names: list[str]
+    in_vrs: list[int]  # connected Real inputs, written with one setReal per step
+    in_src: list[tuple[int, int]]  # (source instance index in order, position in its out_vrs)
+
+
+def _recorded(comp: Component) -> list[Variable]:
+    """Variables recorded as columns: every Real, Integer or Boolean output."""
+    return [v for v in comp.variables.values()
+            if v.causality == "output" and v.type in ("Real", "Integer", "Boolean")]
+
+
+def _column_names(system: SspSystem) -> list[str]:
+    return [f"{c}.{v.name}" for c, comp in system.components.items() for v in _recorded(comp)]
+
+
+# --------------------------------------------------------------------------- run
+
+
+def _check_positive(name: str, value: Any) -> float:
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise CosimInputError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(f) or f <= 0:
+        raise CosimInputError(f"{name}: must be a finite number > 0, got {value!r}")
+    return f
+
+
+def _steps(name: str, span: float, step: float) -> int:
+    n = round(span / step)
+    if n < 1 or abs(n * step - span) > 1e-9 * step * max(1, n):
+        raise CosimInputError(f"{name} = {span!r} s is not a positive multiple of step = {step!r} s")
+    return int(n)
+
+
+class _Progress:
+    """A one-line text progress bar on stderr, shown once a run takes longer than ``delay`` s."""
+
+    def __init__(self, total: int, t_end: float, enabled: bool, delay: float = 2.0):
+        self.total, self.t_end, self.enabled, self.delay = total, t_end, enabled, delay
+        self.start = _time.monotonic()
+        self.last = 0.0
+        self.shown = False
+
+    def update(self, k: int, t: float) -> None:
+        if not self.enabled:
+            return
+        now = _time.monotonic()
+        if now - self.start < self.delay or (now - self.last < 0.5 and k < self.total):
+            return
+        self.last = now
+        frac = k / self.total
+        el = now - self.start
+        eta = el / frac - el if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\rcosim [{bar:<30}] {100 * frac:5.1f}% t = {t:8.2f}/{self.t_end:.2f} s"
+                         f"  {el:6.0f} s elapsed, {eta:5.0f} s left ")
+        sys.stderr.flush()
+        self.shown = True
+
+    def done(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def run_ssp(
+    ssp_path: str | os.PathLike,
+    *,
+    parameter_set: str | None = None,
+    stop_time: float,
+    step: float,
+    output_interval: float | None = None,
+    jacobi: bool = False,
+    overrides: Mapping[str, Any] | None = None,
+    out_dir: str | os.PathLike | None = None,
+    progress: bool = True,
+    time_grid: str = "multiply",
+    plot: bool = True,
+) -> np.ndarray:
+    """Run the SSP with a fixed communication step and return the recorded outputs.
+
+    Parameters
+    ----------
+    ssp_path : path-like
+        The ``.ssp`` archive.
+    parameter_set : str, optional
+        Name of the parameter set (e.g. ``"operational_45"``); ``None`` applies
+        the first binding of each component.
+    stop_time : float
+        End time (s); ``stop_time - t0`` must be a multiple of ``step``
+        (``t0`` = ``DefaultExperiment/@startTime``, default 0).
+    step : float
+        Communication step H (s), > 0.
+    output_interval : float, optional
+        Recording interval (s), a multiple of ``step``; default ``step``.
+    jacobi : bool
+        Jacobi stepping (every FMU sees the others' outputs at t_k) instead of
+        Gauss-Seidel in dependency order (deck first; the crane then sees the
+        deck's outputs at t_{k+1}).
+    overrides : mapping, optional
+        ``{"crane.guide.backlash_x": 0.0, ...}``, applied after the parameter set.
+    out_dir : path-like, optional
+        If given: ``results.csv`` (written atomically, also on FMU failure) and
+        ``results.png`` (main outputs).
+    progress : bool
+        Text progress bar on stderr for runs longer than 2 s.
+    time_grid : {"multiply", "nanoseconds", "accumulate"}
+        Communication points ``t0 + k*H`` (default), ``k*round(H*1e9)*1e-9``
+        (libcosim's integer nanoseconds) or ``t += H`` (ecos). The recorded
+        ``time`` column is always ``t0 + k*H``.
+    plot : bool
+        Write ``results.png`` when ``out_dir`` is given.
+
+    Returns
+    -------
+    numpy.ndarray
+        Structured array, fields ``time`` (s) then ``component.variable`` for
+        every Real/Integer/Boolean output of every component; one row per
+        recorded point, the first at t0 (after initialisation).
+
+    Raises
+    ------
+    CosimInputError
+        Bad arguments (missing file, unknown set or override, step <= 0, interval
+        not a multiple of the step).
+    CosimError
+        An FMU call failed; ``.results`` holds the rows computed so far.
+    """
+    step = _check_positive("step", step)
+    if output_interval is None:
+        output_interval = step
+    output_interval = _check_positive("output_interval", output_interval)
+    decim = _steps("output_interval", output_interval, step)
+    if time_grid not in ("multiply", "nanoseconds", "accumulate"):
+        raise CosimInputError(f"time_grid: expected 'multiply', 'nanoseconds' or 'accumulate', got {time_grid!r}")
+    try:
+        stop_time = float(stop_time)
+    except (TypeError, ValueError):
+        raise CosimInputError(f"stop_time: expected a number, got {stop_time!r}") from None
+
+    system = load_ssp(ssp_path)
+    try:
+        t0 = system.start_time
+        n_steps = _steps("stop_time - start_time", stop_time - t0, step)
+        values = resolve_parameters(system, parameter_set, overrides)
+        return _run(system, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot)
+    finally:
+        system.close()
+
+
+def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot):
+    order = system.order()
+    comps = [system.components[n] for n in order]
+    index = {n: i for i, n in enumerate(order)}
+    columns = _column_names(system)
+    # column position of (component, variable) in a row (row[0] is time)
+    col_of = {name: j + 1 for j, name in enumerate(columns)}
+
+    plans: list[_Plan] = []
+    for comp in comps:
+        rec = _recorded(comp)
+        plans.append(_Plan([v.vr for v in rec], [v.name for v in rec], [], []))
+    pos_in_out = [{name: p for p, name in enumerate(pl.out_names)} for pl in plans]
+    for s, sc, e, ec in system.connections:
+        src, dst = system.components[s], system.components[e]
+        sv, dv = src.variables[sc], dst.variables[ec]
+        if sv.type != "Real" or dv.type != "Real":
+            raise CosimInputError(f"connection {s}.{sc} -> {e}.{ec}: only Real connections are supported")
+        if sv.causality != "output":
+            raise CosimInputError(f"connection {s}.{sc} -> {e}.{ec}: start {s}.{sc} is not an output")
+        if dv.causality != "input":
+            raise CosimInputError(f"connection {s}.{sc} -> {e}.{ec}: end {e}.{ec} is not an input")
+        plans[index[e]].in_vrs.append(dv.vr)
+        plans[index[e]].in_src.append((index[s], pos_in_out[index[s]][sc]))
+
+    n_rows = n_steps // decim + 1
+    data = np.full((n_rows, len(columns) + 1), np.nan)
+    n_done = 0
+    latest: list[list[float]] = [[] for _ in comps]
+    csv_path = Path(out_dir) / "results.csv" if out_dir is not None else None
+
+    def _time_of(k: int) -> float:
+        if time_grid == "multiply":
+            return t0 + k * step
+        if time_grid == "nanoseconds":  # libcosim: time points are int64 nanoseconds
+            return (round(t0 * 1e9) + k * round(step * 1e9)) / 1e9
+        raise AssertionError
+
+    def record(k: int) -> None:
+        nonlocal n_done
+        row = data[n_done]
+        row[0] = t0 + k * step
+        for i, comp in enumerate(comps):
+            start = col_of.get(f"{comp.name}.{plans[i].out_names[0]}") if plans[i].out_names else None
+            if start is not None:
+                row[start:start + len(latest[i])] = latest[i]
+        n_done += 1
+
+    def get_outputs(i: int) -> None:
+        vrs = plans[i].out_vrs
+        latest[i] = instances[i].slave.getReal(vrs) if vrs else []
+
+    def set_inputs(i: int, src: list[list[float]]) -> None:
+        pl = plans[i]
+        if pl.in_vrs:
+            instances[i].slave.setReal(pl.in_vrs, [src[j][p] for j, p in pl.in_src])
+
+    def finish(partial: bool) -> np.ndarray:
+        arr = _to_structured(data[:n_done], columns)
+        if out_dir is not None:
+            Path(out_dir).mkdir(parents=True, exist_ok=True)
+            write_results_csv(csv_path, arr)
+            if plot and not partial:
+                plot_results(arr, Path(out_dir) / "results.png")
+        return arr
+
+    instances: list[_Instance] = []
+    current = (order[0] if order else "?", "instantiate", t0)
+    bar = _Progress(n_steps, t0 + n_steps * step, progress)
+    unzip_root = system.workdir / "unzipped"
+    try:
+        for comp in comps:
+            current = (comp.name, "instantiate", t0)
+            inst = _Instance(comp, unzip_root)
+            instances.append(inst)
+            inst.instantiate()
+            current = (comp.name, "setupExperiment", t0)
+            inst.slave.setupExperiment(startTime=t0, stopTime=t0 + n_steps * step)
+            current = (comp.name, "set parameters", t0)
+            inst.set_values(values.get(comp.name, {}))
+        for i, inst in enumerate(instances):
+            current = (inst.name, "enterInitializationMode", t0)
+            inst.slave.enterInitializationMode()
+        for i, inst in enumerate(instances):  # dependency order: sources are read before their sinks are set
+            current = (inst.name, "initialisation (set inputs / get outputs)", t0)
+            set_inputs(i, latest)
+            get_outputs(i)
+        for i, inst in enumerate(instances):
+            current = (inst.name, "exitInitializationMode", t0)
+            inst.slave.exitInitializationMode()
+        for i, inst in enumerate(instances):
+            current = (inst.name, "getReal after initialisation", t0)
+            get_outputs(i)
+        record(0)
+
+        t_acc = t0
+        for k in range(n_steps):
+            t = t_acc if time_grid == "accumulate" else _time_of(k)
+            if jacobi:
+                snapshot = [list(x) for x in latest]
+                for i, inst in enumerate(instances):
+                    current = (inst.name, "setReal", t)
+                    set_inputs(i, snapshot)
+                    current = (inst.name, "doStep", t)
+                    inst.slave.doStep(t, step)
+                for i, inst in enumerate(instances):
+                    current = (inst.name, "getReal", t)
+                    get_outputs(i)
+            else:
+                for i, inst in enumerate(instances):
+                    current = (inst.name, "setReal", t)
+                    set_inputs(i, latest)
+                    current = (inst.name, "doStep", t)
+                    inst.slave.doStep(t, step)
+                    current = (inst.name, "getReal", t)
+                    get_outputs(i)
+            t_acc = t_acc + step
+            if (k + 1) % decim == 0:
+                record(k + 1)
+            bar.update(k + 1, t0 + (k + 1) * step)
+    except Exception as exc:
+        bar.done()
+        name, call, t = current
+        inst = next((x for x in instances if x.name == name), None)
+        if inst is not None:
+            inst.failed = True
+        fmu_msg = inst.error_text() if inst is not None else ""
+        if not fmu_msg:
+            fmu_msg = str(exc)
+        arr = finish(partial=True)
+        for x in instances:
+            x.close()
+        raise CosimError(name, t, fmu_msg, call, results=arr, csv_path=csv_path) from exc
+    bar.done()
+    for x in instances:
+        x.close()
+    return finish(partial=False)
+
+
+# --------------------------------------------------------------------------- results
+
+
+def _to_structured(rows: np.ndarray, columns: list[str]) -> np.ndarray:
+    dtype = np.dtype([("time", "f8")] + [(c, "f8") for c in columns])
+    arr = np.empty(len(rows), dtype=dtype)
+    for j, name in enumerate(dtype.names):
+        arr[name] = rows[:, j] if len(rows) else []
+    return arr
+
+
+def write_results_csv(path: str | os.PathLike, results: np.ndarray) -> Path:
+    """Write a structured array as CSV (header = field names, ``%.17g``), atomically.
+
+    The file is written to a temporary name in the same directory and moved
+    into place with :func:`os.replace`, so a reader never sees half a file.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            f.write(",".join(results.dtype.names) + "\n")
+            if len(results):
+                flat = np.column_stack([results[n] for n in results.dtype.names])
+                np.savetxt(f, flat, fmt="%.17g", delimiter=",")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_results_csv(path: str | os.PathLike) -> np.ndarray:
+    """Read a CSV written by :func:`write_results_csv` back into a structured array."""
+    path = Path(path)
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    flat = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if flat.size == 0:
+        flat = np.empty((0, len(header)))
+    return _to_structured(flat, header[1:])
+
+
+def plot_results(results: np.ndarray, path: str | os.PathLike, columns: Iterable[str] = MAIN_OUTPUTS) -> Path | None:
+    """Plot the main outputs present in ``results`` against time to a PNG (atomic write).
+
+    Returns the path, or ``None`` if none of ``columns`` is present.
+    """
+    cols = [c for c in columns if c in (results.dtype.names or ())]
+    if not cols or len(results) == 0:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    groups: dict[str, list[str]] = {}
+    for c in cols:
+        var = c.split(".", 1)[1]
+        key = "leg Fz" if var.endswith(".Fz") and var.startswith("P") else var.rsplit(".", 1)[0] if "rope" in var else var.split(".")[0]
+        groups.setdefault(key, []).append(c)
+    fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.2 * len(groups)), sharex=True, squeeze=False)
+    for ax, (key, cs) in zip(axes[:, 0], groups.items()):
+        for c in cs:
+            ax.plot(results["time"], results[c], lw=0.8, label=c.split(".", 1)[1])
+        ax.set_ylabel("N")
+        ax.legend(loc="upper right", fontsize=7, ncol=4)
+        ax.grid(True, lw=0.3)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.stem + ".", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def _parse_set(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE (e.g. crane.guide.backlash_x=0), got {text!r}")
+    try:
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: value {value!r} is not a number") from None
+
+
+def add_cosim_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``bopcrane cosim`` on an ``argparse`` subparsers object."""
+    p = subparsers.add_parser(
+        "cosim",
+        help="run the SSP system with the built-in FMI master",
+        description="Run an SSP (e.g. BOPCrane.ssp) with the fixed-step FMPy master; "
+                    "writes results.csv and results.png to --out.",
+    )
+    p.add_argument("ssp", type=Path, help="the .ssp archive")
+    p.add_argument("--parameter-set", default=None, help="parameter set, e.g. operational_45 (default: first binding)")
+    p.add_argument("--stop-time", type=float, required=True, help="end time (s)")
+    p.add_argument("--step", type=float, required=True, help="communication step (s)")
+    p.add_argument("--output-interval", type=float, default=None, help="recording interval (s), a multiple of --step")
+    p.add_argument("--jacobi", action="store_true", help="Jacobi instead of Gauss-Seidel stepping")
+    p.add_argument("--set", dest="overrides", action="append", type=_parse_set, default=[],
+                   metavar="COMPONENT.NAME=VALUE", help="override a parameter (repeatable)")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_cosim)
+    return p
+
+
+def cmd_cosim(args: argparse.Namespace) -> int:
+    """Run ``bopcrane cosim``; returns the exit status (0 ok, 1 FMU failure, 2 bad input)."""
+    try:
+        res = run_ssp(
+            args.ssp,
+            parameter_set=args.parameter_set,
+            stop_time=args.stop_time,
+            step=args.step,
+            output_interval=args.output_interval,
+            jacobi=args.jacobi,
+            overrides=dict(args.overrides),
+            out_dir=args.out,
+            progress=not args.no_progress,
+        )
+    except CosimInputError as exc:
+        print(f"bopcrane cosim: error: {exc}", file=sys.stderr)
+        return 2
+    except CosimError as exc:
+        print(f"bopcrane cosim: {exc}", file=sys.stderr)
+        return 1
+    print(f"{len(res)} rows, t = {res['time'][0]:g} .. {res['time'][-1]:g} s -> {Path(args.out) / 'results.csv'}")
+    return 0
