@@ -1,0 +1,213 @@
+"""PythonFMU slave of the crane (MODEL.md section 6), model name ``bopcrane``.
+
+A thin adapter over `bopcrane.simulate.CraneStepper`.  Build it with
+``bopcrane_fmu.build.build_fmu`` (or ``build_all``).
+
+Variables
+---------
+- inputs: `bopcrane.simulate.INPUT_NAMES` (24 Reals), start 0 except ``deck.z = 36``;
+- outputs: `bopcrane.simulate.OUTPUT_NAMES`;
+- parameters: every key of `bopcrane.params.flat_defaults` (Integer for
+  ``drive.mode`` and ``kinematics.order``, Real otherwise), variability fixed.
+
+Values live in one dict ``self._values`` (name -> value) behind explicit
+getters/setters, so copying the 24 inputs into the stepper is a list lookup.
+
+FMI behaviour
+-------------
+- ``__init__`` only registers variables with their defaults; it cannot fail.
+- ``exit_initialization_mode`` turns the parameters into `CraneParams` and
+  creates the `CraneStepper` at the start time with the current inputs
+  (static equilibrium at that deck pose), then sets the outputs.
+- ``do_step(t, H)`` calls ``stepper.do_step(t, H, u)`` and copies the outputs.
+
+Errors never escape as Python exceptions: PythonFMU 0.7 maps any exception to
+fmi2Fatal *and frees the Python instance*, and it ignores the return value of
+``exit_initialization_mode``.  So a bad parameter or a failed statics is
+logged with status fmi2Error (message naming parameter, value and allowed
+range), the outputs become NaN, and every ``do_step`` after it returns False
+(fmi2Discard, the strongest status PythonFMU lets ``do_step`` return) with the
+message again.  A failed step (non-finite input, divergence) is logged with
+the time, returns fmi2Discard and leaves the state at the start of the step,
+so a master can restore an FMU state or retry with a smaller step.
+
+FMU state (``canGetAndSetFMUstate``, ``canSerializeFMUstate``): every variable
+value, the parameters the stepper was built with, ``stepper.get_state()``
+(time, x, last inputs), the error text.  JSON of Python floats round-trips
+bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+
+import numpy as np
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+from bopcrane.errors import BopCraneError
+from bopcrane.params import INTEGER_PARAMS, PARAM_INFO, flat_defaults, params_from_flat
+from bopcrane.simulate import INPUT_INFO, INPUT_NAMES, OUTPUT_INFO, OUTPUT_NAMES, CraneStepper
+
+_INPUT_START = {name: (36.0 if name == "deck.z" else 0.0) for name in INPUT_NAMES}
+
+# Relative mismatch of the master's currentCommunicationPoint and the FMU's own
+# time that is still accepted as rounding of t0 + k H (about 1e4 ulp).
+_TIME_RTOL = 1e-12
+
+
+class CraneSlave(Fmi2Slave):
+    """Crane FMU: frame and BOP on a moving deck (MODEL.md sections 1-4, 6)."""
+
+    author = "bopcrane project"
+    description = "Offshore gantry crane carrying a 550 t BOP on a moving deck: legs, ropes, guides, drives"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.modelName = "bopcrane"
+        self.fmu_units = {}
+        self._values = {}
+        self._stepper = None
+        self._built_params = None
+        self._error = None
+        self._initialized = False
+        self._t0 = 0.0
+        for name in INPUT_NAMES:
+            unit, desc = INPUT_INFO[name]
+            self._add(Real, name, _INPUT_START[name], unit, desc, Fmi2Causality.input, Fmi2Variability.continuous)
+        for name in OUTPUT_NAMES:
+            unit, desc = OUTPUT_INFO[name]
+            self._add(Real, name, 0.0, unit, desc, Fmi2Causality.output, Fmi2Variability.continuous)
+        for name, value in flat_defaults().items():
+            unit, desc = PARAM_INFO[name]
+            kind = Integer if name in INTEGER_PARAMS else Real
+            self._add(kind, name, value, unit, desc, Fmi2Causality.parameter, Fmi2Variability.fixed)
+
+    def _add(self, kind, name, start, unit, description, causality, variability):
+        self._values[name] = int(start) if kind is Integer else float(start)
+        convert = int if kind is Integer else float
+        values = self._values
+        self.register_variable(
+            kind(
+                name,
+                causality=causality,
+                variability=variability,
+                description=description[:1].upper() + description[1:],
+                getter=lambda: values[name],
+                setter=lambda v: values.__setitem__(name, convert(v)),
+            )
+        )
+        if kind is Real and unit:
+            self.fmu_units[name] = unit
+
+    # ------------------------------------------------------------------ helpers
+
+    def _inputs(self) -> np.ndarray:
+        v = self._values
+        return np.array([v[n] for n in INPUT_NAMES], dtype=float)
+
+    def _params_flat(self) -> dict:
+        v = self._values
+        return {n: v[n] for n in PARAM_INFO}
+
+    def _set_outputs(self) -> None:
+        out = self._stepper.outputs() if self._stepper is not None else [math.nan] * len(OUTPUT_NAMES)
+        v = self._values
+        for name, x in zip(OUTPUT_NAMES, out):
+            v[name] = float(x)
+
+    def _fail(self, msg: str) -> None:
+        self._error = msg
+        self.log(msg, Fmi2Status.error)
+
+    def _build(self, flat: dict, t0: float, u0: np.ndarray) -> CraneStepper:
+        """CraneStepper from flat parameters; raises BopCraneError / ValueError / RuntimeError."""
+        return CraneStepper(params_from_flat(flat), t0, u0)
+
+    # ------------------------------------------------------------ FMI calls
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._t0 = float(start_time)
+
+    def exit_initialization_mode(self):
+        self._initialized = True
+        self._error = None
+        flat = self._params_flat()
+        try:
+            self._stepper = self._build(flat, self._t0, self._inputs())
+            self._built_params = flat
+        except (BopCraneError, ValueError, RuntimeError, ArithmeticError) as e:
+            self._stepper = None
+            self._fail(f"bopcrane: initialisation failed at t = {self._t0!r} s: {e}")
+        except Exception as e:  # FMI boundary: an escaping exception is fmi2Fatal and frees the instance
+            self._stepper = None
+            self._fail(f"bopcrane: internal error at initialisation, t = {self._t0!r} s: {e!r}\n"
+                       + traceback.format_exc())
+        self._set_outputs()
+        return self._error is None
+
+    def do_step(self, current_time, step_size):
+        if self._stepper is None:
+            msg = self._error or "bopcrane: doStep called before initialisation"
+            self.log(f"{msg} (doStep at t = {current_time!r} s refused)", Fmi2Status.error)
+            return False
+        own = self._stepper.time
+        if abs(current_time - own) > _TIME_RTOL * max(1.0, abs(own)):
+            self.log(
+                f"bopcrane: doStep at t = {current_time!r} s but the FMU is at t = {own!r} s "
+                "(set an FMU state to go back); step refused",
+                Fmi2Status.error,
+            )
+            return False
+        try:
+            self._stepper.do_step(current_time, step_size, self._inputs())
+        except (BopCraneError, ValueError, RuntimeError, ArithmeticError) as e:
+            self.log(f"bopcrane: doStep from t = {current_time!r} s, H = {step_size!r} s failed: {e}",
+                     Fmi2Status.error)
+            return False
+        except Exception as e:  # FMI boundary, see exit_initialization_mode
+            self.log(f"bopcrane: internal error in doStep from t = {current_time!r} s: {e!r}\n"
+                     + traceback.format_exc(), Fmi2Status.error)
+            return False
+        self._set_outputs()
+        return True
+
+    # ------------------------------------------------------------ FMU state
+
+    def _get_fmu_state(self):
+        return {
+            "values": dict(self._values),
+            "built_params": None if self._built_params is None else dict(self._built_params),
+            "stepper": None if self._stepper is None else [float(x) for x in self._stepper.get_state()],
+            "error": self._error,
+            "initialized": self._initialized,
+            "t0": self._t0,
+        }
+
+    def _set_fmu_state(self, state):
+        try:
+            values = state["values"]
+            for name in self._values:
+                if name in values:
+                    self._values[name] = int(values[name]) if isinstance(self._values[name], int) else float(
+                        values[name])
+            self._error = state["error"]
+            self._initialized = state["initialized"]
+            self._t0 = state["t0"]
+            built = state["built_params"]
+            arr = state["stepper"]
+            if arr is None:
+                self._stepper = None
+                self._built_params = None
+                return
+            arr = np.array(arr, dtype=float)
+            if self._stepper is None or built != self._built_params:
+                # a state from another parameter set (or a fresh instance): rebuild, then overwrite
+                u = arr[1 + 24:]
+                self._stepper = self._build(built, float(arr[0]), u)
+                self._built_params = dict(built)
+            self._stepper.set_state(arr)
+        except Exception as e:  # FMI boundary: report, keep the instance alive
+            self._stepper = None
+            self._fail(f"bopcrane: setting the FMU state failed: {e!r}")

@@ -1,0 +1,276 @@
+"""The crane FMU (MODEL.md section 6): interface, FMU state, errors, and the
+same computation as the in-process core."""
+
+import numpy as np
+import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from deck_motion import DECK_SIGNAL_NAMES, DeckMotion
+
+POSE = ["x", "y", "z", "psi", "theta", "phi"]
+# MODEL.md section 6, written out here independently of the core's tables
+INPUTS = (
+    [f"deck.{n}" for n in POSE]
+    + [f"deck.{n}_dot" for n in POSE]
+    + [f"deck.{n}_ddot" for n in POSE]
+    + [f"drive.delta{k}{s}" for k in (1, 4) for s in ("", "_dot", "_ddot")]
+)
+OUTPUTS = (
+    {f"P{k}.{a}" for k in range(1, 5) for a in ("Fx", "Fy", "Fz")}
+    | {f"rope{i}.{q}" for i in (1, 2) for q in ("F", "elongation")}
+    | {f"guide{k}.{p}.{a}" for k in range(1, 5) for p in ("upper", "lower") for a in ("Fx", "Fy")}
+    | {"guide.Fx_sum", "guide.Fy_sum", "drive.F1", "drive.F4"}
+    | {f"{b}.{n}" for b in ("frame", "load") for n in POSE}
+    | {f"deck_load.{a}" for a in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")}
+)
+PARAMETERS = {
+    "frame.mass", "frame.Ixx", "frame.Iyy", "frame.Izz", "frame.z_cm",
+    "load.mass", "load.size_x", "load.size_y", "load.size_z", "load.z_cm",
+    "leg.half_span_x", "leg.half_span_y", "leg.k_z", "leg.c_z", "leg.k_y", "leg.c_y",
+    "antilift.gap", "antilift.k", "antilift.c",
+    "drive.mode", "drive.k", "drive.c",
+    "rope.half_spacing", "rope.top_z", "rope.k", "rope.c", "rope.l0",
+    "guide.level_offset", "guide.k", "guide.c", "guide.backlash_x", "guide.backlash_y",
+    "kinematics.order", "solver.step",
+}
+H = 0.01
+
+
+def start(slave, reals=None, ints=None, t0=0.0):
+    slave.setupExperiment(startTime=t0)
+    for name, value in (reals or {}).items():
+        slave.setReal([slave.vr[name]], [value])
+    for name, value in (ints or {}).items():
+        slave.setInteger([slave.vr[name]], [value])
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+
+
+def out_vrs(slave):
+    return [v.valueReference for v in slave.md.modelVariables if v.causality == "output"]
+
+
+def deck_inputs(slave, motion, t):
+    slave.setReal([slave.vr[n] for n in DECK_SIGNAL_NAMES], list(motion.signals(t)))
+
+
+OP45 = DeckMotion.from_table("operational", 45)
+
+
+def test_validates_without_problems(crane_fmu):
+    assert validate_fmu(str(crane_fmu)) == []
+
+
+def test_interface_names(crane_fmu):
+    md = read_model_description(str(crane_fmu))
+    assert md.modelName == "bopcrane" and md.coSimulation.modelIdentifier == "bopcrane"
+    by = lambda c: [v for v in md.modelVariables if v.causality == c]  # noqa: E731
+    assert [v.name for v in by("input")] == INPUTS
+    assert {v.name for v in by("output")} == OUTPUTS
+    assert {v.name for v in by("parameter")} == PARAMETERS
+    assert len(md.modelVariables) == len(INPUTS) + len(OUTPUTS) + len(PARAMETERS)
+    types = {v.name: v.type for v in md.modelVariables}
+    assert types["drive.mode"] == types["kinematics.order"] == "Integer"
+    assert all(types[n] == "Real" for n in INPUTS) and all(types[n] == "Real" for n in OUTPUTS)
+    starts = {v.name: float(v.start) for v in by("input")}
+    assert starts == {n: (36.0 if n == "deck.z" else 0.0) for n in INPUTS}
+    units = {v.name: v.unit for v in md.modelVariables}
+    assert units["P1.Fz"] == "N" and units["deck_load.Mx"] == "N.m" and units["rope1.elongation"] == "m"
+    assert units["frame.Ixx"] == "kg.m2" and units["leg.c_z"] == "N.s/m" and units["deck.theta_ddot"] == "rad/s2"
+    cs = md.coSimulation
+    assert cs.canHandleVariableCommunicationStepSize and cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+
+
+def test_initial_outputs_are_statics(crane_fmu, open_slave, log_capture):
+    s = open_slave(crane_fmu, log_capture)
+    start(s)
+    vals = dict(zip([v.name for v in s.md.modelVariables if v.causality == "output"], s.getReal(out_vrs(s))))
+    # MODEL.md section 9, given to 0.01 N there
+    assert vals["P1.Fz"] + vals["P2.Fz"] + vals["P3.Fz"] + vals["P4.Fz"] == pytest.approx(6_120_998.55, abs=0.02)
+    assert vals["rope1.F"] == pytest.approx(2_697_750.0, abs=0.01)
+    s.freeInstance()
+
+
+def test_state_round_trip_is_bit_identical(crane_fmu, open_slave, log_capture):
+    s = open_slave(crane_fmu, log_capture)
+    vr = out_vrs(s)
+    start(s)
+    k = 0
+    for k in range(20):
+        deck_inputs(s, OP45, k * H)
+        s.doStep(k * H, H)
+    at_state = s.getReal(vr)
+    state = s.getFMUstate()
+    blob = s.serializeFMUstate(state)
+
+    def run_on(k0):
+        rows = []
+        for k in range(k0, k0 + 10):
+            deck_inputs(s, OP45, k * H)
+            s.doStep(k * H, H)
+            rows.append(s.getReal(vr))
+        return rows
+
+    first = run_on(20)
+    s.setFMUstate(state)
+    assert s.getReal(vr) == at_state
+    assert run_on(20) == first  # bit-identical, not approximately equal
+    restored = s.deSerializeFMUstate(blob)
+    s.setFMUstate(restored)
+    assert run_on(20) == first
+    s.freeFMUstate(state)
+    s.freeFMUstate(restored)
+
+    # a serialized state also restores into a second instance
+    other = open_slave(crane_fmu, log_capture, name="other")
+    start(other)
+    st2 = other.deSerializeFMUstate(blob)
+    other.setFMUstate(st2)
+    rows = []
+    for k in range(20, 30):
+        deck_inputs(other, OP45, k * H)
+        other.doStep(k * H, H)
+        rows.append(other.getReal(vr))
+    assert rows == first
+    assert not log_capture.messages(min_status=2)
+    s.freeInstance()
+    other.freeInstance()
+
+
+def test_two_instances_with_different_parameters(crane_fmu, open_slave, log_capture):
+    a = open_slave(crane_fmu, log_capture, name="a")
+    b = open_slave(crane_fmu, log_capture, name="b")
+    c = open_slave(crane_fmu, log_capture, name="c")
+    start(a)
+    start(b, reals={"rope.k": 2.0e8})
+    start(c)
+    vr_e = [a.vr["rope1.elongation"]]
+    # statics: elongation = T / k with T = m_L g / 2 (MODEL.md section 9)
+    assert a.getReal(vr_e)[0] == pytest.approx(0.0269775, rel=1e-6)
+    assert b.getReal(vr_e)[0] == pytest.approx(0.0269775 / 2, rel=1e-6)
+    ra, rb, rc = [], [], []
+    for k in range(15):  # interleaved: the instances must not share anything
+        for s, rows in ((a, ra), (b, rb), (c, rc)):
+            deck_inputs(s, OP45, k * H)
+            s.doStep(k * H, H)
+            rows.append(s.getReal(out_vrs(s)))
+    assert ra == rc
+    assert ra != rb
+    for s in (a, b, c):
+        s.freeInstance()
+
+
+def test_reset_gives_a_fresh_instance(crane_fmu, open_slave, log_capture):
+    s = open_slave(crane_fmu, log_capture)
+    vr = out_vrs(s)
+    start(s, reals={"rope.k": 3.0e8})
+    for k in range(5):
+        deck_inputs(s, OP45, k * H)
+        s.doStep(k * H, H)
+    s.reset()
+    assert s.getReal([s.vr["rope.k"]]) == [1.0e8]  # defaults again
+    assert s.getReal([s.vr["deck.z"]]) == [36.0]
+    start(s)
+    fresh = open_slave(crane_fmu, log_capture, name="fresh")
+    start(fresh)
+    assert s.getReal(vr) == fresh.getReal(vr)
+    for k in range(5):
+        for x in (s, fresh):
+            deck_inputs(x, OP45, k * H)
+            x.doStep(k * H, H)
+    assert s.getReal(vr) == fresh.getReal(vr)
+    s.freeInstance()
+    fresh.freeInstance()
+
+
+@pytest.mark.parametrize(
+    "reals, ints, words",
+    [
+        ({"rope.k": -1.0}, {}, ["rope.k", "-1.0", "> 0"]),
+        ({"guide.backlash_x": -0.01}, {}, ["guide.backlash_x", "-0.01", ">= 0"]),
+        ({}, {"drive.mode": 3}, ["drive.mode", "3", "0 or 1"]),
+    ],
+)
+def test_bad_parameter_is_an_error_naming_it(crane_fmu, open_slave, log_capture, reals, ints, words):
+    s = open_slave(crane_fmu, log_capture)
+    # PythonFMU 0.7 ignores the Python return value of exitInitializationMode:
+    # the call returns fmi2OK, the error is logged with status fmi2Error ...
+    start(s, reals=reals, ints=ints)
+    errors = [(st, m) for st, _, m in log_capture.records if st >= 3]
+    assert len(errors) == 1 and errors[0][0] == 3
+    for w in words:
+        assert w in errors[0][1]
+    assert np.isnan(s.getReal([s.vr["P1.Fz"]])[0])  # no silent fallback
+    # ... and the first doStep is refused with fmi2Discard and the message again
+    with pytest.raises(FMICallException) as e:
+        s.doStep(0.0, H)
+    assert e.value.status == 2
+    assert words[0] in log_capture.messages(min_status=3)[-1]
+    s.freeInstance()
+
+
+def test_nan_input_is_a_step_error_with_the_time(crane_fmu, open_slave, log_capture):
+    s = open_slave(crane_fmu, log_capture)
+    vr = out_vrs(s)
+    start(s)
+    for k in range(5):
+        deck_inputs(s, OP45, k * H)
+        s.doStep(k * H, H)
+    before = s.getReal(vr)
+    s.setReal([s.vr["deck.theta_dot"]], [float("nan")])
+    with pytest.raises(FMICallException) as e:
+        s.doStep(5 * H, H)
+    assert e.value.status == 2
+    msg = log_capture.messages(min_status=3)[-1]
+    assert "t = 0.05" in msg and "deck.theta_dot" in msg
+    assert s.getReal(vr) == before  # state and outputs left at the start of the failed step
+    deck_inputs(s, OP45, 5 * H)  # the master may retry with good inputs
+    s.doStep(5 * H, H)
+    assert s.getReal(vr) != before
+    s.freeInstance()
+
+
+def test_step_from_the_wrong_time_is_refused(crane_fmu, open_slave, log_capture):
+    s = open_slave(crane_fmu, log_capture)
+    start(s)
+    s.doStep(0.0, H)
+    with pytest.raises(FMICallException):
+        s.doStep(0.5, H)
+    assert "t = 0.5 s but the FMU is at t = 0.01 s" in log_capture.messages(min_status=3)[-1]
+    s.freeInstance()
+
+
+def test_fmu_equals_in_process_stepper(crane_fmu, open_slave, log_capture):
+    """Same computation (same step, same sampled inputs): agreement to rounding."""
+    from bopcrane.params import params_from_flat
+    from bopcrane.simulate import OUTPUT_NAMES, CraneStepper
+
+    s = open_slave(crane_fmu, log_capture)
+    names = [v.name for v in s.md.modelVariables if v.causality == "output"]
+    assert names == list(OUTPUT_NAMES)
+    vr = out_vrs(s)
+    n = 300  # 3 s of operational_45: ropes, legs and the first guide contacts
+    u = np.zeros(24)
+    u[:18] = OP45.signals(0.0)
+    s.setupExperiment(startTime=0.0)
+    deck_inputs(s, OP45, 0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    ref = CraneStepper(params_from_flat({}), 0.0, u.copy())
+    fmu_rows, ref_rows = [s.getReal(vr)], [ref.outputs()]
+    for k in range(n):
+        t = k * H  # the grid t0 + k H, as FMPy's master uses it
+        u[:18] = OP45.signals(t)
+        deck_inputs(s, OP45, t)
+        s.doStep(t, H)
+        ref.do_step(t, H, u.copy())
+        fmu_rows.append(s.getReal(vr))
+        ref_rows.append(ref.outputs())
+    a, b = np.array(fmu_rows), np.array(ref_rows)
+    span = np.ptp(b, axis=0)
+    scale = np.where(span > 0, span, np.abs(b).max(axis=0) + 1.0)
+    # MODEL.md section 10: the same computation agrees to 1e-9 of the range or better
+    assert np.all(np.abs(a - b) <= 1e-9 * scale)
+    s.freeInstance()
