@@ -274,3 +274,69 @@ def test_fmu_equals_in_process_stepper(crane_fmu, open_slave, log_capture):
     # MODEL.md section 10: the same computation agrees to 1e-9 of the range or better
     assert np.all(np.abs(a - b) <= 1e-9 * scale)
     s.freeInstance()
+
+
+ISOLATED_RUN = r"""
+import sys, sysconfig
+sys.path.append(sys.argv[2])  # site-packages without its .pth files: no editable install of the project
+try:
+    import bopcrane
+    raise SystemExit("the project is importable outside the FMU: the test would prove nothing")
+except ImportError:
+    pass
+import fmpy
+res = fmpy.simulate_fmu(sys.argv[1], stop_time=0.05, output_interval=0.01)
+import bopcrane
+print(bopcrane.__file__)
+print(repr(float(res["P1.Fz"][-1])))
+"""
+
+
+def test_fmu_runs_from_its_own_resources(crane_fmu, tmp_path):
+    """The FMU carries bopcrane and deck_motion: it runs where only numpy/scipy import."""
+    import subprocess
+    import sys
+    import sysconfig
+
+    site = sysconfig.get_paths()["purelib"]
+    run = subprocess.run(
+        [sys.executable, "-S", "-c", ISOLATED_RUN, str(crane_fmu), site],
+        cwd=tmp_path, capture_output=True, text=True, timeout=120,
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    where, p1 = run.stdout.split()
+    assert "/resources/bopcrane/" in where  # imported from the extracted FMU
+    assert float(p1) == pytest.approx(1_530_249.64, abs=0.05)  # level deck: statics holds
+
+
+def test_deck_fmu_drives_crane_fmu_in_one_process(deck_fmu, crane_fmu, open_slave, log_capture):
+    """Two PythonFMU FMUs share one interpreter: distinct slave modules, no mix-up."""
+    from bopcrane.params import params_from_flat
+    from bopcrane.simulate import CraneStepper
+
+    deck = open_slave(deck_fmu, log_capture, name="deck")
+    crane = open_slave(crane_fmu, log_capture, name="crane")
+    motion = DeckMotion.from_table("survival", 0)
+    start(deck, reals={}, ints={"sea.condition": 1})
+    dvr = [deck.vr[n] for n in DECK_SIGNAL_NAMES]
+    crane.setupExperiment(startTime=0.0)
+    crane.setReal([crane.vr[n] for n in DECK_SIGNAL_NAMES], deck.getReal(dvr))
+    crane.enterInitializationMode()
+    crane.exitInitializationMode()
+    u = np.zeros(24)
+    u[:18] = motion.signals(0.0)
+    ref = CraneStepper(params_from_flat({}), 0.0, u.copy())
+    for k in range(30):
+        t = k * H
+        sig = deck.getReal(dvr)
+        # deck FMU = model (same formula; its time is t0 + k H or (k-1) H + H: 1 ulp)
+        np.testing.assert_allclose(sig, motion.signals(t), rtol=0, atol=1e-12)
+        crane.setReal([crane.vr[n] for n in DECK_SIGNAL_NAMES], sig)
+        crane.doStep(t, H)
+        u[:18] = sig
+        ref.do_step(t, H, u.copy())
+        deck.doStep(t, H)
+    got = np.array(crane.getReal(out_vrs(crane)))
+    np.testing.assert_allclose(got, ref.outputs(), rtol=1e-12, atol=1e-6)  # same inputs: rounding only
+    deck.freeInstance()
+    crane.freeInstance()
