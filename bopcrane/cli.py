@@ -1,0 +1,177 @@
+"""The ``bopcrane`` command: argument parsing only; the work is in the library."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import BopCraneError
+
+
+def _params(args):
+    from .params import load_params
+
+    over = {}
+    if getattr(args, "drive", None):
+        over["drive.mode"] = {"flexible": 0, "rigid": 1}[args.drive]
+    if getattr(args, "backlash", None) is not None:
+        over["guide.backlash_x"] = args.backlash
+        over["guide.backlash_y"] = args.backlash
+    if getattr(args, "order", None) is not None:
+        over["kinematics.order"] = args.order
+    if getattr(args, "step", None) is not None:
+        over["solver.step"] = args.step
+    p = load_params(args.params)
+    return p.with_values(over) if over else p
+
+
+def _deck(args):
+    from deck_motion import DeckMotion
+
+    return DeckMotion.from_table(args.condition, args.heading, ramp_time=args.ramp_time)
+
+
+def cmd_simulate(args) -> int:
+    from .plots import plot_results
+    from .studies import format_summary, run_with_summary
+
+    params = _params(args)
+    deck = _deck(args)
+    out = Path(args.out)
+    mode = "rigid" if params.drive.mode == 1 else "flexible"
+    print(f"simulating {args.condition} heading {args.heading} deg for {args.duration:g} s "
+          f"({mode} drive, backlash {params.guide.backlash_x * 1e3:g}/{params.guide.backlash_y * 1e3:g} mm, "
+          f"h = {params.solver.step:g} s)")
+    res, s = run_with_summary(params, deck, args.duration, csv_path=out / "results.csv", progress=True)
+    png = plot_results(res, out / "results.png",
+                       title=f"{args.condition}, heading {args.heading} deg, {mode} drive")
+    print(format_summary(s))
+    print(f"wrote {out / 'results.csv'} and {png}")
+    return 0
+
+
+def cmd_statics(args) -> int:
+    import numpy as np
+
+    from .simulate import static_equilibrium
+
+    params = _params(args)
+    u = np.zeros(24)
+    u[2] = 36.0
+    u[18], u[21] = args.delta1, args.delta4
+    eq = static_equilibrium(params, u)
+    print("static equilibrium (deck level, at rest)")
+    print(f"{'output':<20}{'value':>20}")
+    for n in [f"P{k}.{a}" for k in range(1, 5) for a in ("Fx", "Fy", "Fz")]:
+        print(f"{n:<20}{eq[n]:>20.6f}")
+    print(f"{'sum P.Fz':<20}{sum(eq[f'P{k}.Fz'] for k in range(1, 5)):>20.6f}")
+    for n in ("rope1.F", "rope2.F", "rope1.elongation", "rope2.elongation", "guide.Fx_sum", "guide.Fy_sum",
+              "drive.F1", "drive.F4", "frame.x", "frame.y", "frame.z", "load.x", "load.y", "load.z",
+              "deck_load.Fz", "deck_load.Mx", "deck_load.My"):
+        print(f"{n:<20}{eq[n]:>20.9g}")
+    return 0
+
+
+def cmd_figures(args) -> int:
+    from .studies import figure_runs, write_figures
+
+    params = _params(args)
+    print(f"running the cases of Figs. 9-12 ({args.duration:g} s each)")
+    runs = figure_runs(args.duration, params, progress=True)
+    for p in write_figures(args.out, runs):
+        print(f"wrote {p}")
+    return 0
+
+
+def cmd_build(args) -> int:
+    from .build import build_all
+
+    for name, path in build_all(Path(args.out)).items():
+        print(f"wrote {path}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from .build import run_main_job
+
+    run_main_job(Path(args.out), duration=args.duration)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="bopcrane",
+        description="Dynamics of the offshore BOP gantry crane: simulation, statics, the paper's figures, "
+                    "FMU/SSP build and co-simulation.")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def common(p):
+        p.add_argument("--params", metavar="TOML", help="parameter file overriding any subset of the defaults")
+        p.add_argument("--drive", choices=("flexible", "rigid"), help="drive model (default: from the parameters)")
+        p.add_argument("--backlash", type=float, metavar="M",
+                       help="guide backlash in X and Y, m (default 0.010)")
+        p.add_argument("--order", type=int, choices=(1, 2), help="attachment kinematics order (default 2)")
+        p.add_argument("--step", type=float, metavar="S", help="RK4 step, s (default 1e-3)")
+
+    p = sub.add_parser("simulate", help="simulate a Table 1 sea state in-process",
+                       description="Simulate the crane on a Table 1 deck motion; write DIR/results.csv, "
+                                   "DIR/results.png and print a summary with the dynamic amplification factors.")
+    p.add_argument("--condition", default="operational", choices=("operational", "survival"))
+    p.add_argument("--heading", type=int, default=45, help="wave heading, deg: 0, 45 or 90 (default 45)")
+    p.add_argument("--duration", type=float, default=60.0, help="simulated time, s (default 60)")
+    p.add_argument("--ramp-time", type=float, default=10.0, help="ramp of the deck motion, s (default 10)")
+    p.add_argument("--out", default="out/simulate", help="output folder (default out/simulate)")
+    common(p)
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("statics", help="print the static equilibrium table",
+                       description="Static equilibrium on a level deck at rest: leg forces, rope tensions and "
+                                   "elongations, positions.")
+    p.add_argument("--delta1", type=float, default=0.0, help="drive displacement at leg 1, m")
+    p.add_argument("--delta4", type=float, default=0.0, help="drive displacement at leg 4, m")
+    common(p)
+    p.set_defaults(func=cmd_statics)
+
+    p = sub.add_parser("figures", help="the paper's Figs. 9-12 as PNG plots",
+                       description="Run the cases of MODEL.md section 5 and write Figs. 9-12 as PNG files.")
+    p.add_argument("--out", default="out/figures", help="output folder (default out/figures)")
+    p.add_argument("--duration", type=float, default=60.0, help="simulated time of each case, s (default 60)")
+    common(p)
+    p.set_defaults(func=cmd_figures)
+
+    p = sub.add_parser("build", help="build the FMUs and the SSP",
+                       description="Write DIR/bopcrane.fmu, DIR/deck_motion.fmu and DIR/BOPCrane.ssp.")
+    p.add_argument("--out", default="out/build", help="output folder (default out/build)")
+    p.set_defaults(func=cmd_build)
+
+    p = sub.add_parser("demo", help="the main job: build, run operational_45 coupled, write results and plots",
+                       description="Build the FMUs and the SSP into DIR/build, run the coupled system on "
+                                   "operational_45 with the FMPy master and write DIR/cosim/results.csv and plots.")
+    p.add_argument("--out", default="out", help="output folder (default out)")
+    p.add_argument("--duration", type=float, default=60.0, help="simulated time, s (default 60)")
+    p.set_defaults(func=cmd_demo)
+
+    try:
+        from .cosim import add_cosim_parser
+    except ImportError:  # pragma: no cover - FMI side not importable
+        pass
+    else:
+        add_cosim_parser(sub)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (BopCraneError, ValueError, OSError) as exc:
+        print(f"bopcrane {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"bopcrane {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

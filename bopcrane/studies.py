@@ -1,0 +1,117 @@
+"""Studies built on :func:`bopcrane.simulate`: run summaries with the dynamic
+amplification factor, and the paper's Figs. 9-12 (MODEL.md section 5)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .params import CraneParams, load_params
+from .plots import plot_panels
+from .simulate import quasi_static, simulate
+
+#: outputs of the summary table
+SUMMARY_NAMES = ("P1.Fz", "P2.Fz", "P3.Fz", "P4.Fz", "rope1.F", "rope2.F", "rope1.elongation",
+                 "rope2.elongation", "guide.Fx_sum", "guide.Fy_sum", "drive.F1", "drive.F4")
+#: outputs whose dynamic amplification factor is reported
+DAF_NAMES = ("P1.Fz", "rope1.F", "rope2.F")
+
+
+def summary(res: np.ndarray, qs: np.ndarray | None = None, static: dict | None = None) -> dict:
+    """Min / max / mean of :data:`SUMMARY_NAMES`; DAF against the quasi-static run.
+
+    Two factors are given for each of :data:`DAF_NAMES`: ``peak`` = max
+    dynamic / max quasi-static (the ratio of MODEL.md section 4), and
+    ``swing`` = max |dynamic - static| / max |quasi-static - static|, the
+    amplification of the wave-induced part alone (the peak ratio of a leg
+    force is close to 1 because its static part dominates).
+    """
+    rows = {n: (float(res[n].min()), float(res[n].max()), float(res[n].mean())) for n in SUMMARY_NAMES}
+    daf = {}
+    if qs is not None:
+        for n in DAF_NAMES:
+            peak = float(res[n].max() / qs[n].max()) if qs[n].max() != 0 else float("nan")
+            swing = float("nan")
+            if static is not None:
+                dq = np.abs(qs[n] - static[n]).max()
+                swing = float(np.abs(res[n] - static[n]).max() / dq) if dq > 0 else float("nan")
+            daf[n] = {"peak": peak, "swing": swing}
+    return {"rows": rows, "daf": daf}
+
+
+def format_summary(s: dict) -> str:
+    """The summary as a text table."""
+    lines = [f"{'output':<18}{'min':>16}{'max':>16}{'mean':>16}"]
+    for n, (lo, hi, mean) in s["rows"].items():
+        lines.append(f"{n:<18}{lo:>16.6g}{hi:>16.6g}{mean:>16.6g}")
+    if s["daf"]:
+        lines.append("")
+        lines.append(f"{'DAF vs quasi-static':<22}{'peak':>10}{'swing':>10}")
+        for n, d in s["daf"].items():
+            lines.append(f"{n:<22}{d['peak']:>10.4f}{d['swing']:>10.4f}")
+    return "\n".join(lines)
+
+
+def figure_runs(duration: float = 60.0, params: CraneParams | None = None, *, ramp_time: float = 10.0,
+                progress: bool = False) -> dict[str, np.ndarray]:
+    """The runs behind Figs. 9-12, keyed ``fig9_operational``, ``fig9_survival``,
+    ``fig10``, ``fig11_b0`` / ``b5`` / ``b10`` / ``b20`` (backlash in mm)."""
+    from deck_motion import DeckMotion
+
+    params = load_params() if params is None else params
+    runs: dict[str, np.ndarray] = {}
+    for cond in ("operational", "survival"):
+        deck = DeckMotion.from_table(cond, 0, ramp_time=ramp_time, pitch=False, roll=False)
+        runs[f"fig9_{cond}"] = simulate(params, deck, duration, progress=progress)
+    runs["fig10"] = simulate(params, DeckMotion.from_table("operational", 45, ramp_time=ramp_time), duration,
+                             progress=progress)
+    roll90 = DeckMotion.from_table("operational", 90, ramp_time=ramp_time, heave=False, pitch=False)
+    for b in (0, 5, 10, 20):
+        pb = params.with_values({"guide.backlash_x": b / 1000, "guide.backlash_y": b / 1000})
+        runs[f"fig11_b{b}"] = simulate(pb, roll90, duration, progress=progress)
+    return runs
+
+
+def write_figures(out_dir: str | Path, runs: dict[str, np.ndarray]) -> list[Path]:
+    """Figs. 9-12 as PNG files in ``out_dir`` from :func:`figure_runs`."""
+    out = Path(out_dir)
+    t = lambda k: runs[k]["time"]  # noqa: E731
+    paths = [
+        plot_panels([
+            ("P1.Fz [MN]", [(f"{c}", t(f"fig9_{c}"), runs[f"fig9_{c}"]["P1.Fz"]) for c in ("operational", "survival")],
+             1e6),
+            ("rope1 elongation [mm]", [(f"{c}", t(f"fig9_{c}"), runs[f"fig9_{c}"]["rope1.elongation"])
+                                       for c in ("operational", "survival")], 1e-3),
+        ], out / "fig09_conditions_P1Fz_rope1.png",
+            title="Fig. 9: heading 0 deg, heave only: a) P1.Fz, b) elongation of rope 1"),
+        plot_panels([
+            ("leg force Fz [MN]", [("P1.Fz", t("fig10"), runs["fig10"]["P1.Fz"]),
+                                   ("P4.Fz", t("fig10"), runs["fig10"]["P4.Fz"])], 1e6),
+        ], out / "fig10_heading45_P1Fz_P4Fz.png",
+            title="Fig. 10: heading 45 deg, operational: reaction forces at P1 and P4"),
+        plot_panels([
+            ("P1.Fz [MN]", [(f"backlash {b} mm", t(f"fig11_b{b}"), runs[f"fig11_b{b}"]["P1.Fz"])], 1e6)
+            for b in (0, 5, 10, 20)
+        ], out / "fig11_backlash_P1Fz.png",
+            title="Fig. 11: heading 90 deg, operational, roll only: P1.Fz for guide backlash 0/5/10/20 mm"),
+        plot_panels([
+            ("guide.Fy_sum [kN]", [(f"backlash {b} mm", t(f"fig11_b{b}"), runs[f"fig11_b{b}"]["guide.Fy_sum"])],
+             1e3) for b in (0, 5, 10, 20)
+        ], out / "fig12_backlash_guideFy.png",
+            title="Fig. 12: heading 90 deg, operational, roll only: sum of guide forces Fy, backlash 0/5/10/20 mm"),
+    ]
+    return paths
+
+
+def run_with_summary(params: CraneParams, deck, duration: float, *, csv_path=None, progress=False,
+                     qs_interval: float = 0.1, drive=None) -> tuple[np.ndarray, dict]:
+    """A run, its quasi-static counterpart on a ``qs_interval`` grid, and the summary."""
+    from .simulate import static_equilibrium
+
+    res = simulate(params, deck, duration, csv_path=csv_path, progress=progress, drive=drive)
+    times = np.arange(0.0, duration + 1e-9, qs_interval)
+    qs = quasi_static(params, deck, times, drive=drive)
+    u0 = np.zeros(24)
+    u0[:18] = deck.signals(0.0)
+    st = static_equilibrium(params, u0)
+    return res, summary(res, qs, st)
