@@ -261,8 +261,17 @@ def _load_slave_class(script: Path, module_name: str):
     return classes[0]
 
 
-def _ignore_pycache(_dir, names):
-    return [n for n in names if n == "__pycache__" or n.endswith((".pyc", ".pyo"))]
+#: File types copied from project packages (code and its data files only: no
+#: results, plots or editor files that happen to lie in the tree).
+PACKAGE_SUFFIXES = (".py", ".toml", ".json", ".txt")
+
+
+def _ignore_non_package(folder, names):
+    return [
+        n for n in names
+        if n == "__pycache__" or n.startswith(".")
+        or (not (Path(folder) / n).is_dir() and not n.endswith(PACKAGE_SUFFIXES))
+    ]
 
 
 def build_fmu(
@@ -330,7 +339,7 @@ def build_fmu(
                 raise BuildError(f"project file {p} does not exist")
             dest = proj / p.name
             if p.is_dir():
-                shutil.copytree(p, dest, ignore=_ignore_pycache)
+                shutil.copytree(p, dest, ignore=_ignore_non_package)
             else:
                 shutil.copyfile(p, dest)
             staged.append(dest)
