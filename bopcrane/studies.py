@@ -115,3 +115,40 @@ def run_with_summary(params: CraneParams, deck, duration: float, *, csv_path=Non
     u0[:18] = deck.signals(0.0)
     st = static_equilibrium(params, u0)
     return res, summary(res, qs, st)
+
+
+#: outputs compared between runs and reported per case
+COMPARE_NAMES = ("P1.Fz", "P4.Fz", "rope1.elongation", "guide.Fy_sum", "guide.Fx_sum")
+
+
+def first_impact(res: np.ndarray) -> float:
+    """Time of the first non-zero guide force (``inf`` if none)."""
+    names = [n for n in res.dtype.names if n.startswith("guide") and ".upper." in n or ".lower." in n]
+    contact = np.zeros(res.size, dtype=bool)
+    for n in names:
+        contact |= res[n] != 0.0
+    return float(res["time"][np.argmax(contact)]) if contact.any() else float("inf")
+
+
+def compare_runs(a: np.ndarray, b: np.ndarray, names=COMPARE_NAMES, *, until: float = float("inf")) -> dict:
+    """Point-by-point difference of two runs on the same time grid, up to ``until``.
+
+    Returns ``{name: max |a - b| / range(a)}`` over ``time < until``
+    (the whole run if ``until`` is infinite); the range is that of ``a``
+    over the whole run.
+    """
+    if a.size != b.size or np.max(np.abs(a["time"] - b["time"])) > 1e-9:
+        raise ValueError("runs are not on the same time grid")
+    mask = a["time"] < until
+    out = {}
+    for n in names:
+        rng = float(np.ptp(a[n]))
+        d = float(np.max(np.abs(a[n][mask] - b[n][mask]))) if mask.any() else 0.0
+        out[n] = d / rng if rng > 0 else (0.0 if d == 0 else float("inf"))
+    return out
+
+
+def extremes(res: np.ndarray, names=COMPARE_NAMES, *, after: float = 0.0) -> dict:
+    """``{name: (min, max, std)}`` over ``time >= after``."""
+    m = res["time"] >= after
+    return {n: (float(res[n][m].min()), float(res[n][m].max()), float(res[n][m].std())) for n in names}
