@@ -123,7 +123,7 @@ COMPARE_NAMES = ("P1.Fz", "P4.Fz", "rope1.elongation", "guide.Fy_sum", "guide.Fx
 
 def first_impact(res: np.ndarray) -> float:
     """Time of the first non-zero guide force (``inf`` if none)."""
-    names = [n for n in res.dtype.names if n.startswith("guide") and ".upper." in n or ".lower." in n]
+    names = [n for n in res.dtype.names if n.startswith("guide") and (".upper." in n or ".lower." in n)]
     contact = np.zeros(res.size, dtype=bool)
     for n in names:
         contact |= res[n] != 0.0
