@@ -1,0 +1,699 @@
+/*
+ * bopcrane._kernel: compiled right-hand side, outputs and RK4 loop of the
+ * crane model.
+ *
+ * This is a line-by-line transcription of the numpy reference in
+ * bopcrane/model.py (CraneModel.element_forces, _f_and_forces,
+ * accelerations), bopcrane/outputs.py (outputs) and bopcrane/integrate.py
+ * (rk4_step, check_state). Same equations, same operations in the same
+ * order where numpy's order is defined; the only differences are the
+ * summation order inside numpy's matrix products (BLAS) and the 2x2 solve
+ * (LAPACK dgesv vs. the same partial-pivoting elimination written out here),
+ * i.e. rounding-level differences.
+ *
+ * The parameters are one flat double array built by bopcrane/kernel.py
+ * (pack_params); its layout is the P_* offsets below and LAYOUT_VERSION must
+ * match the wrapper's.
+ *
+ * Only the CPython C API and the buffer protocol are used: no numpy headers.
+ * Build with -ffp-contract=off (setup.py) so that no fused multiply-add
+ * changes the rounding with respect to numpy.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#define LAYOUT_VERSION 1
+
+/* ---- parameter layout (kept in step with kernel.py) -------------------- */
+#define P_PF 0      /* 14 x 3 frame points about its CoM */
+#define P_PL 42     /* 10 x 3 load points about its CoM */
+#define P_RAIL 72   /* 4 x 3 rail points in {D} */
+#define P_MINV 84   /* 12 inverse mass diagonal */
+#define P_MASS 96   /* 12 mass diagonal */
+#define P_SIGF 108  /* 3 second moments of the frame */
+#define P_SIGL 111  /* 3 second moments of the load */
+#define P_QNOM 114  /* 12 nominal configuration */
+#define P_KZ 126
+#define P_CZ 127
+#define P_KY 128
+#define P_CY 129
+#define P_GAP 130
+#define P_AK 131
+#define P_AC 132
+#define P_DK 133
+#define P_DC 134
+#define P_RK 135
+#define P_RC 136
+#define P_L0 137
+#define P_GK 138
+#define P_GC 139
+#define P_BX 140
+#define P_BY 141
+#define P_ORDER 142
+#define P_RIGID 143
+#define P_G 144
+#define P_BAUM 145
+#define P_ENVPOS 146
+#define P_ENVROT 147
+#define P_ENVVEL 148
+#define NPARAM 149
+
+#define N_OUT 54
+
+static const double SX[4] = {-1.0, 1.0, 1.0, -1.0};
+static const double SY[4] = {-1.0, -1.0, 1.0, 1.0};
+
+/* np.maximum(a, 0.0): keeps a NaN (numpy propagates it) */
+static inline double posp(double a) { return (a > 0.0 || a != a) ? a : 0.0; }
+
+typedef struct {
+    double sF[14][3], vF[14][3], sL[10][3], vL[10][3];
+    double leg[4][3];
+    double T[2], ln[2], e[2][3];
+    double guide[8][3];
+    double FF[14][3], FL[10][3];
+} Elements;
+
+typedef double M3[3][3];
+
+static void skew(const double a[3], M3 S)
+{
+    S[0][0] = 0.0;   S[0][1] = -a[2]; S[0][2] = a[1];
+    S[1][0] = a[2];  S[1][1] = 0.0;   S[1][2] = -a[0];
+    S[2][0] = -a[1]; S[2][1] = a[0];  S[2][2] = 0.0;
+}
+
+static void matmul3(M3 A, M3 B, M3 C) /* C = A B */
+{
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            C[i][j] = A[i][0] * B[0][j] + A[i][1] * B[1][j] + A[i][2] * B[2][j];
+}
+
+static void matvec3(M3 A, const double v[3], double r[3])
+{
+    for (int i = 0; i < 3; i++)
+        r[i] = A[i][0] * v[0] + A[i][1] * v[1] + A[i][2] * v[2];
+}
+
+/* deck_terms(u): gd, omega, W2 (model.deck_terms) */
+static void deck_terms(const double *P, const double *u, double gd[3], double om[3], M3 W2)
+{
+    double psi = u[3], theta = u[4], phi = u[5];
+    double dpsi = u[9], dth = u[10], dph = u[11];
+    double ddpsi = u[15], ddth = u[16], ddph = u[17];
+    double cps = cos(psi), sps = sin(psi);
+    double cth = cos(theta), sth = sin(theta);
+    double cph = cos(phi), sph = sin(phi);
+    M3 R = {
+        {cps * cth, cps * sth * sph - sps * cph, cps * sth * cph + sps * sph},
+        {sps * cth, sps * sth * sph + cps * cph, sps * sth * cph - cps * sph},
+        {-sth, cth * sph, cth * cph},
+    };
+    om[0] = dph - dpsi * sth;
+    om[1] = dth * cph + dpsi * cth * sph;
+    om[2] = -dth * sph + dpsi * cth * cph;
+    double omd[3];
+    omd[0] = ddph - ddpsi * sth - dpsi * dth * cth;
+    omd[1] = ddth * cph - dth * dph * sph + ddpsi * cth * sph - dpsi * dth * sth * sph + dpsi * dph * cth * cph;
+    omd[2] = -ddth * sph - dth * dph * cph + ddpsi * cth * cph - dpsi * dth * sth * cph - dpsi * dph * cth * sph;
+    double acc0[3] = {u[12], u[13], u[14] + P[P_G]};
+    for (int i = 0; i < 3; i++)
+        gd[i] = -(R[0][i] * acc0[0] + R[1][i] * acc0[1] + R[2][i] * acc0[2]);
+    M3 Om, Omd, Om2;
+    skew(om, Om);
+    skew(omd, Omd);
+    matmul3(Om, Om, Om2);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            W2[i][j] = Omd[i][j] + Om2[i][j];
+}
+
+/* CraneModel._points: positions and velocities of n body points */
+static void points(int order, const double *qb, const double *qdb, const double *Pp, int n,
+                   double s[][3], double v[][3])
+{
+    double w[3] = {qb[5], qb[4], qb[3]};
+    double wd[3] = {qdb[5], qdb[4], qdb[3]};
+    M3 Wx, Wdx, R2, R2d;
+    skew(w, Wx);
+    skew(wd, Wdx);
+    if (order == 2) {
+        M3 WW, A, B;
+        matmul3(Wx, Wx, WW);
+        matmul3(Wdx, Wx, A);
+        matmul3(Wx, Wdx, B);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) {
+                R2[i][j] = ((i == j ? 1.0 : 0.0) + Wx[i][j]) + 0.5 * WW[i][j];
+                R2d[i][j] = Wdx[i][j] + 0.5 * (A[i][j] + B[i][j]);
+            }
+    } else {
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) {
+                R2[i][j] = (i == j ? 1.0 : 0.0) + Wx[i][j];
+                R2d[i][j] = Wdx[i][j];
+            }
+    }
+    for (int k = 0; k < n; k++) {
+        const double *p = Pp + 3 * k;
+        for (int i = 0; i < 3; i++) {
+            s[k][i] = qb[i] + (p[0] * R2[i][0] + p[1] * R2[i][1] + p[2] * R2[i][2]);
+            v[k][i] = qdb[i] + (p[0] * R2d[i][0] + p[1] * R2d[i][1] + p[2] * R2d[i][2]);
+        }
+    }
+}
+
+/* CraneModel._generalised: sum J(p)^T F, a (6,) vector in q order */
+static void generalised(int order, const double *qb, const double *Pp, double F[][3], int n, double out[6])
+{
+    M3 Gm;
+    double Fs[3] = {0.0, 0.0, 0.0};
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) {
+            double acc = 0.0;
+            for (int i = 0; i < n; i++)
+                acc += F[i][a] * Pp[3 * i + b];
+            Gm[a][b] = acc;
+        }
+    for (int i = 0; i < n; i++)
+        for (int a = 0; a < 3; a++)
+            Fs[a] += F[i][a];
+    double Qw[3] = {Gm[2][1] - Gm[1][2], Gm[0][2] - Gm[2][0], Gm[1][0] - Gm[0][1]};
+    if (order == 2) {
+        double w[3] = {qb[5], qb[4], qb[3]};
+        double tr = Gm[0][0] + Gm[1][1] + Gm[2][2];
+        for (int i = 0; i < 3; i++) {
+            double gw = Gm[i][0] * w[0] + Gm[i][1] * w[1] + Gm[i][2] * w[2];
+            double gtw = Gm[0][i] * w[0] + Gm[1][i] * w[1] + Gm[2][i] * w[2];
+            Qw[i] = (Qw[i] + 0.5 * (gw + gtw)) - w[i] * tr;
+        }
+    }
+    out[0] = Fs[0]; out[1] = Fs[1]; out[2] = Fs[2];
+    out[3] = Qw[2]; out[4] = Qw[1]; out[5] = Qw[0];
+}
+
+/* _inertial_torque(M, sig) */
+static void inertial_torque(M3 M, const double *sig, double r[3])
+{
+    r[0] = M[2][1] * sig[1] - M[1][2] * sig[2];
+    r[1] = M[0][2] * sig[2] - M[2][0] * sig[0];
+    r[2] = M[1][0] * sig[0] - M[0][1] * sig[1];
+}
+
+/* CraneModel.element_forces */
+static void element_forces(const double *P, const double *x, const double *u, Elements *el)
+{
+    int order = (int)P[P_ORDER];
+    int rigid = P[P_RIGID] != 0.0;
+    const double *q = x, *qd = x + 12;
+    points(order, q, qd, P + P_PF, 14, el->sF, el->vF);
+    points(order, q + 6, qd + 6, P + P_PL, 10, el->sL, el->vL);
+
+    /* legs */
+    for (int k = 0; k < 4; k++) {
+        const double *rail = P + P_RAIL + 3 * k;
+        double ux = el->sF[k][0] - rail[0];
+        double uy = el->sF[k][1] - rail[1];
+        double uz = el->sF[k][2] - rail[2];
+        double vx = el->vF[k][0], vy = el->vF[k][1], vz = el->vF[k][2];
+        double Fz = 0.0;
+        if (uz < 0.0)
+            Fz = posp(-P[P_KZ] * uz - P[P_CZ] * vz);
+        double lift = uz - P[P_GAP];
+        if (lift > 0.0)
+            Fz = -posp(P[P_AK] * lift + P[P_AC] * vz);
+        double Fy = -P[P_KY] * uy - P[P_CY] * vy;
+        double Fx = 0.0;
+        if (!rigid) {
+            if (k == 0)
+                Fx = -P[P_DK] * (ux - u[18]) - P[P_DC] * (vx - u[19]);
+            else if (k == 3)
+                Fx = -P[P_DK] * (ux - u[21]) - P[P_DC] * (vx - u[22]);
+        }
+        el->leg[k][0] = Fx;
+        el->leg[k][1] = Fy;
+        el->leg[k][2] = Fz;
+        el->FF[k][0] = Fx;
+        el->FF[k][1] = Fy;
+        el->FF[k][2] = Fz;
+    }
+
+    /* ropes: d = s_F(A) - s_L(B) */
+    for (int i = 0; i < 2; i++) {
+        double d[3], dd[3];
+        for (int a = 0; a < 3; a++) {
+            d[a] = el->sF[4 + i][a] - el->sL[i][a];
+            dd[a] = el->vF[4 + i][a] - el->vL[i][a];
+        }
+        double ln = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+        double e[3] = {d[0] / ln, d[1] / ln, d[2] / ln};
+        double ldot = e[0] * dd[0] + e[1] * dd[1] + e[2] * dd[2];
+        double T = 0.0;
+        if (ln > P[P_L0])
+            T = posp(P[P_RK] * (ln - P[P_L0]) + P[P_RC] * ldot);
+        el->T[i] = T;
+        el->ln[i] = ln;
+        for (int a = 0; a < 3; a++) {
+            el->e[i][a] = e[a];
+            double Fr = T * e[a];
+            el->FL[i][a] = Fr;
+            el->FF[4 + i][a] = -Fr;
+        }
+    }
+
+    /* guides: u = s_L - s_F, one-sided with backlash */
+    for (int i = 0; i < 8; i++) {
+        double sx = SX[i / 2], sy = SY[i / 2];
+        double ugx = el->sL[2 + i][0] - el->sF[6 + i][0];
+        double ugy = el->sL[2 + i][1] - el->sF[6 + i][1];
+        double vgx = el->vL[2 + i][0] - el->vF[6 + i][0];
+        double vgy = el->vL[2 + i][1] - el->vF[6 + i][1];
+        double pen_x = sx * ugx - P[P_BX];
+        double pen_y = sy * ugy - P[P_BY];
+        double Gx = 0.0, Gy = 0.0;
+        if (pen_x > 0.0)
+            Gx = -sx * posp(P[P_GK] * pen_x + P[P_GC] * sx * vgx);
+        if (pen_y > 0.0)
+            Gy = -sy * posp(P[P_GK] * pen_y + P[P_GC] * sy * vgy);
+        el->guide[i][0] = Gx;
+        el->guide[i][1] = Gy;
+        el->guide[i][2] = 0.0;
+        el->FL[2 + i][0] = Gx;
+        el->FL[2 + i][1] = Gy;
+        el->FL[2 + i][2] = 0.0;
+        el->FF[6 + i][0] = -Gx;
+        el->FF[6 + i][1] = -Gy;
+        el->FF[6 + i][2] = -0.0;
+    }
+}
+
+/* CraneModel.accelerations: qdd (12), drive forces F (2), elements */
+static void accelerations(const double *P, const double *x, const double *u, double qdd[12], double Fd[2],
+                          Elements *el)
+{
+    int order = (int)P[P_ORDER];
+    int rigid = P[P_RIGID] != 0.0;
+    const double *minv = P + P_MINV;
+    double f[12];
+    element_forces(P, x, u, el);
+
+    double gd[3], om[3];
+    M3 W2, Om;
+    deck_terms(P, u, gd, om, W2);
+    skew(om, Om);
+    for (int b = 0; b < 2; b++) {
+        const double *qb = x + 6 * b, *qdb = x + 12 + 6 * b;
+        const double *Pp = P + (b == 0 ? P_PF : P_PL);
+        const double *sig = P + (b == 0 ? P_SIGF : P_SIGL);
+        double m = P[P_MASS + 6 * b];
+        double fb[6];
+        if (b == 0)
+            generalised(order, qb, Pp, el->FF, 14, fb);
+        else
+            generalised(order, qb, Pp, el->FL, 10, fb);
+        double W2c[3], Omcd[3];
+        matvec3(W2, qb, W2c);
+        matvec3(Om, qdb, Omcd);
+        for (int i = 0; i < 3; i++)
+            fb[i] += m * ((gd[i] - W2c[i]) - 2.0 * Omcd[i]);
+        double w[3] = {qb[5], qb[4], qb[3]};
+        double wd[3] = {qdb[5], qdb[4], qdb[3]};
+        M3 Sw, Swd, IW, M1, M2;
+        skew(w, Sw);
+        skew(wd, Swd);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                IW[i][j] = (i == j ? 1.0 : 0.0) + Sw[i][j];
+        matmul3(W2, IW, M1);
+        matmul3(Om, Swd, M2);
+        double t1[3], t2[3];
+        inertial_torque(M1, sig, t1);
+        inertial_torque(M2, sig, t2);
+        double tq[3];
+        for (int i = 0; i < 3; i++)
+            tq[i] = t1[i] + 2.0 * t2[i];
+        fb[3] -= tq[2];
+        fb[4] -= tq[1];
+        fb[5] -= tq[0];
+        for (int i = 0; i < 6; i++)
+            f[6 * b + i] = fb[i];
+    }
+
+    if (!rigid) {
+        for (int i = 0; i < 12; i++)
+            qdd[i] = f[i] * minv[i];
+        Fd[0] = el->leg[0][0];
+        Fd[1] = el->leg[3][0];
+        return;
+    }
+
+    /* rigid drive: constraint rows D^T (2 x 12, nonzero at 0, 3, 4, 5) */
+    const double *qF = x, *qd = x + 12;
+    double w[3] = {qF[5], qF[4], qF[3]};
+    double wd[3] = {qd[5], qd[4], qd[3]};
+    double D[2][12];
+    double a = P[P_BAUM];
+    double bvec[2];
+    const double *udr[2] = {u + 18, u + 21};
+    for (int row = 0; row < 2; row++) {
+        int k = row == 0 ? 0 : 3;
+        const double *p = P + P_PF + 3 * k;
+        double jw[3] = {0.0, p[2], -p[1]};
+        if (order == 2) {
+            double wp = w[0] * p[0] + w[1] * p[1] + w[2] * p[2];
+            double ex[3] = {1.0, 0.0, 0.0};
+            for (int i = 0; i < 3; i++)
+                jw[i] = jw[i] + 0.5 * ((wp * ex[i] + w[0] * p[i]) - 2.0 * p[0] * w[i]);
+        }
+        for (int j = 0; j < 12; j++)
+            D[row][j] = 0.0;
+        D[row][0] = 1.0;
+        D[row][3] = jw[2];
+        D[row][4] = jw[1];
+        D[row][5] = jw[0];
+    }
+    for (int row = 0; row < 2; row++) {
+        int k = row == 0 ? 0 : 3;
+        const double *p = P + P_PF + 3 * k;
+        double gamma = 0.0;
+        if (order == 2)
+            gamma = wd[0] * (wd[0] * p[0] + wd[1] * p[1] + wd[2] * p[2]) - p[0] * (wd[0] * wd[0] + wd[1] * wd[1] + wd[2] * wd[2]);
+        double ux = el->sF[k][0] - P[P_RAIL + 3 * k];
+        double vx = 0.0;
+        for (int j = 0; j < 12; j++)
+            vx += D[row][j] * qd[j];
+        const double *dr = udr[row];
+        bvec[row] = ((dr[2] - gamma) - 2.0 * a * (vx - dr[1])) - a * a * (ux - dr[0]);
+    }
+    double MinvD[12][2], mf[12];
+    for (int j = 0; j < 12; j++) {
+        MinvD[j][0] = minv[j] * D[0][j];
+        MinvD[j][1] = minv[j] * D[1][j];
+        mf[j] = minv[j] * f[j];
+    }
+    double S[2][2], r[2];
+    for (int i = 0; i < 2; i++) {
+        for (int k2 = 0; k2 < 2; k2++) {
+            double acc = 0.0;
+            for (int j = 0; j < 12; j++)
+                acc += D[i][j] * MinvD[j][k2];
+            S[i][k2] = acc;
+        }
+        double acc = 0.0;
+        for (int j = 0; j < 12; j++)
+            acc += D[i][j] * mf[j];
+        r[i] = bvec[i] - acc;
+    }
+    /* 2x2 solve, Gaussian elimination with partial pivoting (as dgesv) */
+    double F0, F1;
+    if (fabs(S[1][0]) > fabs(S[0][0])) {
+        double l = S[0][0] / S[1][0];
+        double u11 = S[0][1] - l * S[1][1];
+        double y1 = r[0] - l * r[1];
+        F1 = y1 / u11;
+        F0 = (r[1] - S[1][1] * F1) / S[1][0];
+    } else {
+        double l = S[1][0] / S[0][0];
+        double u11 = S[1][1] - l * S[0][1];
+        double y1 = r[1] - l * r[0];
+        F1 = y1 / u11;
+        F0 = (r[0] - S[0][1] * F1) / S[0][0];
+    }
+    for (int j = 0; j < 12; j++)
+        qdd[j] = mf[j] + (MinvD[j][0] * F0 + MinvD[j][1] * F1);
+    el->leg[0][0] = F0;
+    el->leg[3][0] = F1;
+    Fd[0] = F0;
+    Fd[1] = F1;
+}
+
+static void rhs(const double *P, const double *x, const double *u, double *xdot)
+{
+    Elements el;
+    double Fd[2];
+    memcpy(xdot, x + 12, 12 * sizeof(double));
+    accelerations(P, x, u, xdot + 12, Fd, &el);
+}
+
+/* outputs.outputs: the 54 values of OUTPUT_NAMES */
+static void outputs(const double *P, const double *x, const double *u, double *out)
+{
+    Elements el;
+    double qdd[12], Fd[2];
+    accelerations(P, x, u, qdd, Fd, &el);
+    for (int k = 0; k < 4; k++)
+        for (int a = 0; a < 3; a++)
+            out[3 * k + a] = el.leg[k][a];
+    for (int i = 0; i < 2; i++) {
+        out[12 + 2 * i] = el.T[i];
+        out[13 + 2 * i] = el.ln[i] - P[P_L0];
+    }
+    double sx = 0.0, sy = 0.0;
+    for (int i = 0; i < 8; i++) {
+        out[16 + 2 * i] = el.guide[i][0];
+        out[17 + 2 * i] = el.guide[i][1];
+        sx += el.guide[i][0];
+        sy += el.guide[i][1];
+    }
+    out[32] = sx;
+    out[33] = sy;
+    out[34] = Fd[0];
+    out[35] = Fd[1];
+    for (int i = 0; i < 12; i++)
+        out[36 + i] = x[i];
+    double mom[3] = {0.0, 0.0, 0.0};
+    for (int k = 0; k < 4; k++) {
+        const double *a = P + P_RAIL + 3 * k;
+        double b[3] = {-el.leg[k][0], -el.leg[k][1], -el.leg[k][2]};
+        mom[0] += a[1] * b[2] - a[2] * b[1];
+        mom[1] += a[2] * b[0] - a[0] * b[2];
+        mom[2] += a[0] * b[1] - a[1] * b[0];
+    }
+    /* numpy: -leg.sum(axis=0), i.e. the negated sum */
+    for (int a = 0; a < 3; a++) {
+        double s = 0.0;
+        for (int k = 0; k < 4; k++)
+            s += el.leg[k][a];
+        out[48 + a] = -s;
+        out[51 + a] = mom[a];
+    }
+}
+
+/* integrate.check_state: 0 ok, 1 non-finite, 2 outside the envelope */
+static int check_state(const double *P, const double *x)
+{
+    for (int i = 0; i < 24; i++)
+        if (!isfinite(x[i]))
+            return 1;
+    double pos = 0.0, rot = 0.0, vel = 0.0;
+    static const int ip[6] = {0, 1, 2, 6, 7, 8}, ir[6] = {3, 4, 5, 9, 10, 11};
+    for (int i = 0; i < 6; i++) {
+        double a = fabs(x[ip[i]] - P[P_QNOM + ip[i]]);
+        double b = fabs(x[ir[i]] - P[P_QNOM + ir[i]]);
+        if (a > pos) pos = a;
+        if (b > rot) rot = b;
+    }
+    for (int i = 12; i < 24; i++) {
+        double a = fabs(x[i]);
+        if (a > vel) vel = a;
+    }
+    if (pos > P[P_ENVPOS] || rot > P[P_ENVROT] || vel > P[P_ENVVEL])
+        return 2;
+    return 0;
+}
+
+/* integrate.rk4_step, N steps; U rows on the half-step grid */
+static int rk4_loop(const double *P, double *x, const double *U, Py_ssize_t N, double h, Py_ssize_t stride,
+                    double *out, Py_ssize_t *fail_step, Py_ssize_t *n_rec)
+{
+    double k1[24], k2[24], k3[24], k4[24], xt[24];
+    double hh = 0.5 * h, h6 = h / 6.0;
+    Py_ssize_t rec = 0;
+    for (Py_ssize_t k = 0; k < N; k++) {
+        const double *u0 = U + 24 * (2 * k), *um = U + 24 * (2 * k + 1), *u1 = U + 24 * (2 * k + 2);
+        rhs(P, x, u0, k1);
+        for (int i = 0; i < 24; i++) xt[i] = x[i] + hh * k1[i];
+        rhs(P, xt, um, k2);
+        for (int i = 0; i < 24; i++) xt[i] = x[i] + hh * k2[i];
+        rhs(P, xt, um, k3);
+        for (int i = 0; i < 24; i++) xt[i] = x[i] + h * k3[i];
+        rhs(P, xt, u1, k4);
+        int finite = 1;
+        for (int i = 0; i < 24; i++) {
+            x[i] = x[i] + h6 * ((k1[i] + 2.0 * (k2[i] + k3[i])) + k4[i]);
+            if (!isfinite(x[i])) finite = 0;
+        }
+        if (!finite) {
+            *fail_step = k + 1;
+            *n_rec = rec;
+            return 1;
+        }
+        if ((k + 1) % stride == 0) {
+            int c = check_state(P, x);
+            if (c) {
+                *fail_step = k + 1;
+                *n_rec = rec;
+                return c;
+            }
+            outputs(P, x, u1, out + N_OUT * rec);
+            rec++;
+        }
+    }
+    *fail_step = -1;
+    *n_rec = rec;
+    return 0;
+}
+
+/* ---- Python binding ---------------------------------------------------- */
+
+static int get_buf(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t n, const char *name)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, view, flags) < 0)
+        return -1;
+    const char *fmt = view->format ? view->format : "B";
+    if (fmt[0] == '@' || fmt[0] == '=' || fmt[0] == '<')
+        fmt++;
+    if (strcmp(fmt, "d") != 0 || view->itemsize != (Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_TypeError, "%s: a C-contiguous float64 buffer is required (format '%s')", name,
+                     view->format ? view->format : "B");
+        PyBuffer_Release(view);
+        return -1;
+    }
+    if (n >= 0 && view->len != n * (Py_ssize_t)sizeof(double)) {
+        PyErr_Format(PyExc_ValueError, "%s: %zd values expected, got %zd", name, n,
+                     view->len / (Py_ssize_t)sizeof(double));
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+typedef void (*pointfn)(const double *, const double *, const double *, double *);
+
+static PyObject *call_point(PyObject *args, pointfn fn, Py_ssize_t nout, const char *what)
+{
+    PyObject *po, *xo, *uo, *oo;
+    if (!PyArg_ParseTuple(args, "OOOO", &po, &xo, &uo, &oo))
+        return NULL;
+    Py_buffer pb, xb, ub, ob;
+    if (get_buf(po, &pb, 0, NPARAM, "params") < 0)
+        return NULL;
+    if (get_buf(xo, &xb, 0, 24, "x") < 0) {
+        PyBuffer_Release(&pb);
+        return NULL;
+    }
+    if (get_buf(uo, &ub, 0, 24, "u") < 0) {
+        PyBuffer_Release(&pb);
+        PyBuffer_Release(&xb);
+        return NULL;
+    }
+    if (get_buf(oo, &ob, 1, nout, what) < 0) {
+        PyBuffer_Release(&pb);
+        PyBuffer_Release(&xb);
+        PyBuffer_Release(&ub);
+        return NULL;
+    }
+    fn((const double *)pb.buf, (const double *)xb.buf, (const double *)ub.buf, (double *)ob.buf);
+    PyBuffer_Release(&pb);
+    PyBuffer_Release(&xb);
+    PyBuffer_Release(&ub);
+    PyBuffer_Release(&ob);
+    Py_RETURN_NONE;
+}
+
+static PyObject *py_rhs(PyObject *self, PyObject *args)
+{
+    (void)self;
+    return call_point(args, rhs, 24, "xdot");
+}
+
+static PyObject *py_outputs(PyObject *self, PyObject *args)
+{
+    (void)self;
+    return call_point(args, outputs, N_OUT, "out");
+}
+
+static PyObject *py_rk4_run(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *po, *xo, *Uo, *oo;
+    Py_ssize_t N, stride;
+    double h;
+    if (!PyArg_ParseTuple(args, "OOOndnO", &po, &xo, &Uo, &N, &h, &stride, &oo))
+        return NULL;
+    if (N < 0) {
+        PyErr_Format(PyExc_ValueError, "N = %zd: allowed range is >= 0", N);
+        return NULL;
+    }
+    if (stride < 1) {
+        PyErr_Format(PyExc_ValueError, "stride = %zd: allowed range is >= 1", stride);
+        return NULL;
+    }
+    Py_buffer pb, xb, Ub, ob;
+    if (get_buf(po, &pb, 0, NPARAM, "params") < 0)
+        return NULL;
+    if (get_buf(xo, &xb, 1, 24, "x") < 0) {
+        PyBuffer_Release(&pb);
+        return NULL;
+    }
+    if (get_buf(Uo, &Ub, 0, 24 * (2 * N + 1), "U") < 0) {
+        PyBuffer_Release(&pb);
+        PyBuffer_Release(&xb);
+        return NULL;
+    }
+    if (get_buf(oo, &ob, 1, N_OUT * (N / stride), "out") < 0) {
+        PyBuffer_Release(&pb);
+        PyBuffer_Release(&xb);
+        PyBuffer_Release(&Ub);
+        return NULL;
+    }
+    Py_ssize_t fail_step = -1, n_rec = 0;
+    int code;
+    Py_BEGIN_ALLOW_THREADS
+    code = rk4_loop((const double *)pb.buf, (double *)xb.buf, (const double *)Ub.buf, N, h, stride,
+                    (double *)ob.buf, &fail_step, &n_rec);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&pb);
+    PyBuffer_Release(&xb);
+    PyBuffer_Release(&Ub);
+    PyBuffer_Release(&ob);
+    return Py_BuildValue("inn", code, fail_step, n_rec);
+}
+
+static PyMethodDef methods[] = {
+    {"rhs", py_rhs, METH_VARARGS,
+     "rhs(params, x, u, xdot) -> None\n\nx_dot (24,) of CraneModel.rhs into the float64 buffer xdot."},
+    {"outputs", py_outputs, METH_VARARGS,
+     "outputs(params, x, u, out) -> None\n\nThe 54 values of outputs.outputs into the float64 buffer out."},
+    {"rk4_run", py_rk4_run, METH_VARARGS,
+     "rk4_run(params, x, U, N, h, stride, out) -> (code, step, n_recorded)\n\n"
+     "N classical RK4 steps of size h from x (24,, updated in place); U (2N+1, 24) inputs at\n"
+     "t0 + j h / 2; after every stride-th step the state is checked (finite, envelope of\n"
+     "integrate.check_state) and the outputs written to the next row of out (N // stride, 54).\n"
+     "Finiteness is checked after every step. code 0 ok, 1 non-finite, 2 outside the\n"
+     "envelope; step is the number of steps done when it failed (x holds that state), -1 if ok."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef moduledef = {
+    PyModuleDef_HEAD_INIT, "_kernel",
+    "Compiled right-hand side, outputs and RK4 loop of the bopcrane model (see bopcrane.kernel).", -1, methods,
+    NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__kernel(void)
+{
+    PyObject *m = PyModule_Create(&moduledef);
+    if (m == NULL)
+        return NULL;
+    if (PyModule_AddIntConstant(m, "LAYOUT_VERSION", LAYOUT_VERSION) < 0 ||
+        PyModule_AddIntConstant(m, "NPARAM", NPARAM) < 0 || PyModule_AddIntConstant(m, "N_OUT", N_OUT) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}
