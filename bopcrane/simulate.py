@@ -15,6 +15,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from . import kernel as _kn
 from .errors import IntegrationError, ParameterError
 from .integrate import adaptive, check_state, extrapolate, rk4_step
 from .model import INPUT_NAMES, CraneModel
@@ -91,6 +92,11 @@ class CraneStepper:
         Inputs at ``t0`` in the order of :data:`INPUT_NAMES`. The start state
         is the static equilibrium at the deck pose of ``t0`` with
         ``q_dot = 0`` relative to the deck.
+    kernel : ``"auto"`` (default), ``"c"`` or ``"numpy"``, keyword-only
+        The RK4 sub-steps and outputs on the compiled kernel
+        (:mod:`bopcrane.kernel`, same results to rounding) or on the numpy
+        reference. ``"auto"`` uses the kernel when it is built; ``"c"`` warns
+        when it is not and runs numpy.
 
     Notes
     -----
@@ -103,8 +109,10 @@ class CraneStepper:
 
     STATE_SIZE = 1 + 24 + 24
 
-    def __init__(self, params: CraneParams, t0: float, u0: np.ndarray):
+    def __init__(self, params: CraneParams, t0: float, u0: np.ndarray, *, kernel: str = "auto"):
         self.model = CraneModel(params)
+        self._km = _kn.KernelModel(self.model) if _kn.resolve(kernel) else None
+        self._out = None  # outputs at the current state, when the kernel gave them
         u0 = np.asarray(u0, dtype=float).copy()
         _check_inputs(u0, t0)
         q, _ = solve_equilibrium(self.model, static_inputs(u0), t=t0)
@@ -139,6 +147,19 @@ class CraneStepper:
         n = max(1, math.ceil(H / h * (1.0 - 1e-9)))
         hs = H / n
         x = self._x
+        if self._km is not None:
+            # the sub-step times of the loop below, on the half-step grid
+            tj = t + np.arange(n + 1) * hs
+            taus = np.empty(2 * n + 1)
+            taus[0::2] = tj - t
+            taus[1::2] = (tj[:-1] + 0.5 * hs) - t
+            taus[-1] = H
+            x, out = self._km.run(x, _kn.extrapolate_grid(u, taus), n, hs, n, t0=t)
+            self._x = x
+            self._t = t + H
+            self._u = extrapolate(u, H)
+            self._out = out[0]
+            return
         ufun = lambda s: extrapolate(u, s - t)  # noqa: E731
         for j in range(n):
             tj = t + j * hs
@@ -152,6 +173,8 @@ class CraneStepper:
 
     def outputs(self) -> np.ndarray:
         """Outputs (len(OUTPUT_NAMES),) at the current time."""
+        if self._km is not None:
+            return self._out.copy() if self._out is not None else self._km.outputs(self._x, self._u)
         return outputs(self.model, self._x, self._u)
 
     def get_state(self) -> np.ndarray:
@@ -166,6 +189,7 @@ class CraneStepper:
         self._t = float(state[0])
         self._x = state[1:25].copy()
         self._u = state[25:].copy()
+        self._out = None
 
 
 def _deck_inputs(deck, drive: InputFn | None) -> InputFn:
@@ -218,7 +242,7 @@ def _stride(output_interval: float, h: float) -> int:
 def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0.0,
              drive: InputFn | None = None, output_interval: float | None = None, method: str = "rk4",
              step: float | None = None, rtol: float = 1e-10, csv_path: str | Path | None = None,
-             progress: bool = False) -> np.ndarray:
+             progress: bool = False, kernel: str = "auto") -> np.ndarray:
     """Simulate the crane with exact deck inputs.
 
     Parameters
@@ -240,6 +264,12 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
         on failure the rows computed so far stay in ``<name>.partial``.
     progress : bool
         Text progress bar on stderr for runs longer than a few seconds.
+    kernel : ``"auto"`` (default), ``"c"`` or ``"numpy"``
+        For ``method="rk4"``: the compiled kernel (:mod:`bopcrane.kernel`,
+        same results to rounding, ~100x faster) or the numpy reference.
+        ``"auto"`` uses the kernel when it is built; ``"c"`` warns when it is
+        not and runs numpy. With the kernel a non-finite state is caught at
+        the step where it appears (numpy: at the next output time).
 
     Returns
     -------
@@ -258,6 +288,7 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
         raise ParameterError(f"step = {h!r} s: allowed range is > 0")
     if method not in ("rk4", "adaptive"):
         raise ParameterError(f"method = {method!r}: allowed values are 'rk4', 'adaptive'")
+    use_c = _kn.resolve(kernel) and method == "rk4"
     if output_interval is None:
         output_interval = h * max(1, round(0.01 / h))
     stride = _stride(output_interval, h)
@@ -290,7 +321,9 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
             if writer:
                 writer.row(view[0])
             i = 0
-            for k in range(n_steps):
+            if use_c:
+                _simulate_kernel(model, deck, drive, t0, h, n_steps, stride, x, view, writer, bar)
+            for k in range(0 if use_c else n_steps):
                 t = t0 + k * h
                 x = rk4_step(model, t, x, h, ufun)
                 if (k + 1) % stride == 0:
@@ -311,6 +344,46 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
     if writer:
         writer.commit()
     return res
+
+
+def _simulate_kernel(model, deck, drive, t0, h, n_steps, stride, x, view, writer, bar,
+                     chunk_steps: int = 1000) -> None:
+    """The RK4 loop of :func:`simulate` on the compiled kernel, in chunks of
+    about ``chunk_steps`` steps (a multiple of ``stride``): the inputs of a
+    chunk on its half-step grid, computed vectorised, then one C call; the
+    outputs streamed into ``view[1:]`` (and the CSV) chunk by chunk."""
+    km = _kn.KernelModel(model)
+    nc = stride * max(1, chunk_steps // stride)
+    k0 = 0
+    i = 1
+    while k0 < n_steps:
+        n = min(nc, n_steps - k0)
+        times = np.empty(2 * n + 1)
+        tk = t0 + np.arange(k0, k0 + n + 1) * h  # t0 + k h, as the numpy loop
+        times[0::2] = tk
+        times[1::2] = tk[:-1] + 0.5 * h
+        U = _kn.deck_grid(deck, drive, times)
+        n_rec = n // stride
+        rows = view[i:i + n_rec]
+        try:
+            x, out = km.run(x, U, n, h, stride, t0=t0 + k0 * h)
+        except IntegrationError as err:
+            done = err.partial.shape[0]
+            rows = rows[:done]
+            rows[:, 0] = t0 + (k0 + stride * np.arange(1, done + 1)) * h
+            rows[:, 1:] = err.partial
+            if writer:
+                for r in rows:
+                    writer.row(r)
+            raise
+        rows[:, 0] = t0 + (k0 + stride * np.arange(1, n_rec + 1)) * h
+        rows[:, 1:] = out
+        if writer:
+            for r in rows:
+                writer.row(r)
+        i += n_rec
+        k0 += n
+        bar.update(k0 * h)
 
 
 def quasi_static(params: CraneParams | None, deck, times: Sequence[float], *,
