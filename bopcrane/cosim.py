@@ -441,21 +441,16 @@ class _Instance:
 
         def logger(env, instance_name, status, category, message):
             label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
-            self.messages.append((label, (category or b"").decode("utf-8", "replace"),
-                                  (message or b"").decode("utf-8", "replace").strip()))
+            text = (message or b"").decode("utf-8", "replace").replace("%%", "%").strip()
+            self.messages.append((label, (category or b"").decode("utf-8", "replace"), text))
 
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(logger)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:  # formats the printf-style message natively (as fmpy does for its default callbacks)
-            from ctypes import byref
-
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
-        except Exception:  # pragma: no cover - fmpy ships the proxy for linux64
-            pass
+        # No fmpy.logging.addLoggerProxy here: the proxy (which would expand printf arguments) keeps one
+        # process-wide Python target, so with two instances every message would reach the last one's
+        # logger. The message arrives as the format string, which is what pythonfmu FMUs send anyway.
         return cb
 
     def instantiate(self) -> None:
@@ -615,8 +610,9 @@ def run_ssp(
         Text progress bar on stderr for runs longer than 2 s.
     time_grid : {"multiply", "nanoseconds", "accumulate"}
         Communication points ``t0 + k*H`` (default), ``k*round(H*1e9)*1e-9``
-        (libcosim's integer nanoseconds) or ``t += H`` (ecos). The recorded
-        ``time`` column is always ``t0 + k*H``.
+        with step ``t_{k+1} - t_k`` (libcosim: int64 nanoseconds, converted to
+        double per time point) or ``t += H`` (ecos). The recorded ``time``
+        column is always ``t0 + k*H``.
     plot : bool
         Write ``results.png`` when ``out_dir`` is given.
 
@@ -688,12 +684,16 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
     latest: list[list[float]] = [[] for _ in comps]
     csv_path = Path(out_dir) / "results.csv" if out_dir is not None else None
 
-    def _time_of(k: int) -> float:
+    ns0, ns_step = round(t0 * 1e9), round(step * 1e9)
+
+    def _point(k: int, t_acc: float) -> tuple[float, float]:
+        """Communication point t_k and the step size passed with it."""
         if time_grid == "multiply":
-            return t0 + k * step
-        if time_grid == "nanoseconds":  # libcosim: time points are int64 nanoseconds
-            return (round(t0 * 1e9) + k * round(step * 1e9)) / 1e9
-        raise AssertionError
+            return t0 + k * step, step
+        if time_grid == "nanoseconds":  # libcosim: int64 ns time points, step = difference of the doubles
+            t = (ns0 + k * ns_step) / 1e9
+            return t, (ns0 + (k + 1) * ns_step) / 1e9 - t
+        return t_acc, step  # ecos: t += H
 
     def record(k: int) -> None:
         nonlocal n_done
@@ -754,14 +754,14 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
 
         t_acc = t0
         for k in range(n_steps):
-            t = t_acc if time_grid == "accumulate" else _time_of(k)
+            t, h = _point(k, t_acc)
             if jacobi:
                 snapshot = [list(x) for x in latest]
                 for i, inst in enumerate(instances):
                     current = (inst.name, "setReal", t)
                     set_inputs(i, snapshot)
                     current = (inst.name, "doStep", t)
-                    inst.slave.doStep(t, step)
+                    inst.slave.doStep(t, h)
                 for i, inst in enumerate(instances):
                     current = (inst.name, "getReal", t)
                     get_outputs(i)
@@ -770,7 +770,7 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
                     current = (inst.name, "setReal", t)
                     set_inputs(i, latest)
                     current = (inst.name, "doStep", t)
-                    inst.slave.doStep(t, step)
+                    inst.slave.doStep(t, h)
                     current = (inst.name, "getReal", t)
                     get_outputs(i)
             t_acc = t_acc + step

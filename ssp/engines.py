@@ -1,0 +1,550 @@
+"""Run ``BOPCrane.ssp`` in third-party co-simulation hosts: libcosim, ecos (library) and ecos (CLI).
+
+Each runner returns the structured-array layout of :func:`bopcrane.cosim.run_ssp`:
+``time`` then ``component.variable`` for every Real/Integer/Boolean output of
+every component (or the ``variables`` asked for), one row per communication
+point from t0 (after initialisation) to ``stop_time``.
+
+What the hosts need, and how this module provides it
+----------------------------------------------------
+*System connectors.* Both hosts reject connections to the system's own
+connectors (``startElement``/``endElement`` absent; libcosim: ``No such node
+(<xmlattr>.startElement)``, ecos: ``No element named: ``). The runners work on
+a derived copy of the archive (:func:`prepare_ssp_dir`, an extracted
+directory, which both hosts accept in place of the zip) without those
+connections; the crane's drive inputs then keep their start values (0), as
+in our master.
+
+*Parameter sets.* libcosimpy 0.0.6 has no parameter-set argument: libcosim
+applies the *first* ``ParameterBinding`` of each component
+(``parameter_sets.at("")``). ecos applies the set named in
+``init(parameter_set=...)`` / ``--parameterSet`` and nothing otherwise. The
+derived copy therefore replaces every component's bindings by one SSV,
+``resources/engine_<component>.ssv``, named :data:`RESOLVED_SET`, holding the
+values :func:`bopcrane.cosim.resolve_parameters` computes (the chosen set,
+then the overrides): the first and only binding for libcosim, and selected by
+name in ecos. Both hosts then apply it with their own SSV readers.
+
+*Stepping.* Both hosts step Jacobi: every FMU steps from the same t_k with
+the inputs of t_k, then the outputs are exchanged. Compare them with
+``run_ssp(..., jacobi=True)``. Time: libcosim keeps int64 nanoseconds
+(``t_k = k * round(H * 1e9) / 1e9``), ecos accumulates ``t += H`` (the
+``time_grid`` option of ``run_ssp`` reproduces either).
+
+*Python FMUs in a C++ host.* In-process from this Python (libcosimpy, ecospy)
+the pythonfmu FMUs need nothing. The ``ecos`` executable loads
+``libpythonfmu-export.so``, which does not link libpython: it needs
+``LD_PRELOAD`` of ``libpython3.X.so`` (else a segfault), ``LD_LIBRARY_PATH``
+holding ``libtbb.so.12`` (the ``tbb`` wheel puts it in ``<venv>/lib``), and
+``PYTHONPATH`` leading to this venv's site-packages (the embedded
+interpreter is the base interpreter and would use its own numpy); see
+:func:`ecos_cli_env`. The wheel ships ``ecos`` without the execute bit;
+:func:`ecos_executable` copies it to a cache directory and sets it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import site
+import stat
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import zipfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from bopcrane.cosim import (
+    CosimInputError,
+    SspSystem,
+    _column_names,
+    _steps,
+    _to_structured,
+    load_ssp,
+    resolve_parameters,
+)
+from bopcrane.errors import BopCraneError
+
+__all__ = [
+    "EngineError",
+    "RESOLVED_SET",
+    "prepare_ssp_dir",
+    "run_libcosim",
+    "run_ecospy",
+    "run_ecos_cli",
+    "read_ecos_csv",
+    "ecos_executable",
+    "ecos_cli_env",
+]
+
+#: Name of the single parameter set of the derived SSP.
+RESOLVED_SET = "bopcrane_resolved"
+
+_NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+}
+
+
+class EngineError(BopCraneError, RuntimeError):
+    """A third-party host failed to load or run the system."""
+
+
+# --------------------------------------------------------------------------- derived SSP
+
+
+def _ssv_text(values: Mapping[str, Any], system_comp) -> str:
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<ssv:ParameterSet xmlns:ssv="{_NS["ssv"]}" version="1.0" name="{RESOLVED_SET}">',
+        "  <ssv:Parameters>",
+    ]
+    for name, value in values.items():
+        var = system_comp.variables[name]
+        if var.type == "Real":
+            text = f'<ssv:Real value="{float(value)!r}"/>'
+        elif var.type in ("Integer", "Enumeration"):
+            text = f'<ssv:Integer value="{int(value)}"/>'
+        elif var.type == "Boolean":
+            text = f'<ssv:Boolean value="{"true" if value else "false"}"/>'
+        else:
+            text = f'<ssv:String value="{value}"/>'
+        lines.append(f'    <ssv:Parameter name="{name}">{text}</ssv:Parameter>')
+    lines += ["  </ssv:Parameters>", "</ssv:ParameterSet>", ""]
+    return "\n".join(lines)
+
+
+def prepare_ssp_dir(
+    ssp_path: str | os.PathLike,
+    dest: str | os.PathLike,
+    *,
+    parameter_set: str | None = None,
+    overrides: Mapping[str, Any] | None = None,
+) -> tuple[Path, SspSystem, dict[str, dict[str, Any]]]:
+    """Extract ``ssp_path`` to ``dest`` as a directory the third-party hosts load.
+
+    The copy differs from the archive in two ways (see the module docstring):
+    connections to system connectors are removed, and each component's
+    parameter bindings are replaced by one SSV named :data:`RESOLVED_SET` with
+    the resolved parameter values.
+
+    Returns
+    -------
+    (Path, SspSystem, dict)
+        The directory, the parsed system (call ``.close()``) and the resolved
+        values ``{component: {variable: value}}``.
+    """
+    from lxml import etree
+
+    dest = Path(dest)
+    system = load_ssp(ssp_path)
+    try:
+        values = resolve_parameters(system, parameter_set, overrides)
+        dest.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(ssp_path) as zf:
+            zf.extractall(dest)
+        ssd_file = dest / "SystemStructure.ssd"
+        tree = etree.parse(str(ssd_file))
+        root = tree.getroot()
+        for conn in root.findall(".//ssd:Connections/ssd:Connection", _NS):
+            if conn.get("startElement") is None or conn.get("endElement") is None:
+                conn.getparent().remove(conn)
+        for comp_el in root.findall("ssd:System/ssd:Elements/ssd:Component", _NS):
+            name = comp_el.get("name")
+            for pb in comp_el.findall("ssd:ParameterBindings", _NS):
+                comp_el.remove(pb)
+            if values.get(name):
+                rel = f"resources/engine_{name}.ssv"
+                (dest / rel).write_text(_ssv_text(values[name], system.components[name]))
+                pbs = etree.Element(f"{{{_NS['ssd']}}}ParameterBindings")
+                etree.SubElement(pbs, f"{{{_NS['ssd']}}}ParameterBinding",
+                                 type="application/x-ssp-parameter-set", source=rel)
+                # ParameterBindings follows Connectors (and ElementGeometry) in TElement
+                anchor = comp_el.find("ssd:ElementGeometry", _NS)
+                if anchor is None:
+                    anchor = comp_el.find("ssd:Connectors", _NS)
+                if anchor is None:
+                    comp_el.insert(0, pbs)
+                else:
+                    anchor.addnext(pbs)
+        tree.write(str(ssd_file), xml_declaration=True, encoding="UTF-8")
+    except BaseException:
+        system.close()
+        raise
+    return dest, system, values
+
+
+@contextmanager
+def _prepared(ssp_path, parameter_set, overrides, workdir) -> Iterator[tuple[Path, SspSystem]]:
+    tmp = None
+    if workdir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="bopcrane-engine-")
+        workdir = tmp.name
+    try:
+        d, system, _ = prepare_ssp_dir(ssp_path, Path(workdir) / "ssp", parameter_set=parameter_set,
+                                       overrides=overrides)
+        try:
+            yield d, system
+        finally:
+            system.close()
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+
+
+def _columns(system: SspSystem, variables: Sequence[str] | None) -> list[str]:
+    cols = _column_names(system)
+    if variables is None:
+        return cols
+    unknown = [v for v in variables if v not in cols]
+    if unknown:
+        raise CosimInputError(f"variables: not recorded outputs: {unknown}")
+    return list(variables)
+
+
+def _n_steps(system: SspSystem, stop_time: float, step: float) -> int:
+    if not (step > 0):
+        raise CosimInputError(f"step: must be > 0, got {step!r}")
+    return _steps("stop_time - start_time", float(stop_time) - system.start_time, float(step))
+
+
+# --------------------------------------------------------------------------- libcosim
+
+
+def run_libcosim(
+    ssp_path: str | os.PathLike,
+    *,
+    parameter_set: str | None = None,
+    stop_time: float,
+    step: float,
+    overrides: Mapping[str, Any] | None = None,
+    variables: Sequence[str] | None = None,
+    workdir: str | os.PathLike | None = None,
+    log_level: str = "WARNING",
+) -> np.ndarray:
+    """Run the SSP in libcosim (libcosimpy) with a fixed step; same layout as ``run_ssp``.
+
+    Calls ``CosimExecution.from_ssp_file(<derived dir>, step_size=round(step * 1e9))``
+    (nanoseconds), records with a time-series observer (which also holds the
+    sample of step 0, after initialisation) and ``ex.step(n)``. The ``time``
+    column is libcosim's own time point (ns) / 1e9.
+    """
+    import ctypes
+
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy._internal import get_last_error_message, libcosimc
+
+    log_output_level(getattr(CosimLogLevel, log_level))
+    with _prepared(ssp_path, parameter_set, overrides, workdir) as (d, system):
+        n = _n_steps(system, stop_time, step)
+        cols = _columns(system, variables)
+        step_ns = round(step * 1e9)
+        if abs(step_ns * 1e-9 - step) > 1e-12 * step:
+            raise CosimInputError(f"step: {step!r} s is not a whole number of nanoseconds (libcosim's time unit)")
+        try:
+            ex = CosimExecution.from_ssp_file(str(d), step_size=step_ns)
+        except AssertionError:
+            raise EngineError(f"libcosim could not load {ssp_path}: {get_last_error_message()}") from None
+        obs = CosimObserver.create_time_series()
+        ex.add_observer(obs)
+        refs: list[tuple[int, int]] = []
+        for col in cols:
+            comp, _, var = col.partition(".")
+            idx = ex.slave_index_from_instance_name(comp)
+            refs.append((idx, system.components[comp].variables[var].vr))
+            if not obs.start_time_series(idx, refs[-1][1], CosimVariableType.REAL):
+                raise EngineError(f"libcosim: cannot observe {col}: {get_last_error_message()}")
+        if not ex.step(n):
+            raise EngineError(f"libcosim failed while stepping: {get_last_error_message()}")
+        # libcosimpy's time_series_real_samples drops a sample when step 0 is present; call the C API directly
+        fn = libcosimc().cosim_observer_slave_get_real_samples
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
+                       ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64),
+                       ctypes.POINTER(ctypes.c_int64)]
+        fn.restype = ctypes.c_int64
+        ptr = ctypes.cast(obs._CosimObserver__ptr, ctypes.c_void_p)
+        m = n + 1
+        rows = np.full((m, len(cols) + 1), np.nan)
+        for j, (idx, vr) in enumerate(refs):
+            vals = (ctypes.c_double * m)()
+            steps = (ctypes.c_int64 * m)()
+            tps = (ctypes.c_int64 * m)()
+            got = fn(ptr, idx, vr, 0, m, vals, steps, tps)
+            if got != m or list(steps) != list(range(m)):
+                raise EngineError(f"libcosim: {cols[j]}: expected samples of steps 0..{n}, got {got}")
+            rows[:, j + 1] = np.frombuffer(vals, dtype=np.float64)
+            if j == 0:
+                rows[:, 0] = np.frombuffer(tps, dtype=np.int64) / 1e9
+        del ex, obs
+        return _to_structured(rows, cols)
+
+
+# --------------------------------------------------------------------------- ecos (library)
+
+
+def run_ecospy(
+    ssp_path: str | os.PathLike,
+    *,
+    parameter_set: str | None = None,
+    stop_time: float,
+    step: float,
+    overrides: Mapping[str, Any] | None = None,
+    variables: Sequence[str] | None = None,
+    workdir: str | os.PathLike | None = None,
+) -> np.ndarray:
+    """Run the SSP in ecos through ``ecospy``; same layout as ``run_ssp``.
+
+    ``EcosSimulation(step_size=step, ssp_path=<derived dir>)``,
+    ``init(start_time=t0, parameter_set=RESOLVED_SET)``, then ``step()`` n times,
+    reading every column with ``get_real("component::variable")`` after
+    ``init`` and after each step. The ``time`` column is ecos' own
+    (accumulated) time.
+    """
+    _preload_tbb()
+    from ecospy.EcosSimulation import EcosSimulation
+    from ecospy.lib import EcosLib
+
+    EcosLib.set_log_level("warn")
+    with _prepared(ssp_path, parameter_set, overrides, workdir) as (d, system):
+        n = _n_steps(system, stop_time, step)
+        cols = _columns(system, variables)
+        ids = [c.replace(".", "::", 1) for c in cols]
+        try:
+            sim = EcosSimulation(step_size=float(step), ssp_path=str(d))
+        except Exception as exc:
+            raise EngineError(f"ecos could not load {ssp_path}: {exc}") from None
+        try:
+            set_name = RESOLVED_SET if any(_has_binding(system, d)) else None
+            if not sim.init(start_time=system.start_time, parameter_set=set_name):
+                raise EngineError(f"ecos init failed: {EcosLib.get_last_error()}")
+            rows = np.empty((n + 1, len(cols) + 1))
+            get = sim.get_real
+            rows[0, 0] = system.start_time
+            rows[0, 1:] = [get(i) for i in ids]
+            for k in range(1, n + 1):
+                rows[k, 0] = sim.step()
+                rows[k, 1:] = [get(i) for i in ids]
+        finally:
+            try:
+                sim.terminate()
+            except Exception:
+                pass
+            try:
+                sim.free()
+            except Exception:
+                pass
+        return _to_structured(rows, cols)
+
+
+def _preload_tbb() -> None:
+    """Load ``libtbb.so.12`` (tbb wheel, ``<sys.prefix>/lib``) globally so ``libecosc.so`` resolves it.
+
+    The dynamic loader reads ``LD_LIBRARY_PATH`` once at process start; a
+    library already loaded under the same soname satisfies the dependency.
+    """
+    import ctypes
+
+    for d in (Path(sys.prefix) / "lib", Path(sys.base_prefix) / "lib"):
+        lib = d / "libtbb.so.12"
+        if lib.is_file():
+            ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
+            return
+
+
+def _has_binding(system: SspSystem, d: Path):
+    for name in system.components:
+        yield (d / f"resources/engine_{name}.ssv").exists()
+
+
+# --------------------------------------------------------------------------- ecos (command line)
+
+
+def ecos_executable() -> Path:
+    """Path of an executable copy of the ``ecos`` binary shipped in the ecospy wheel.
+
+    The wheel installs ``ecospy/binaries/ecos`` without the execute bit; it is
+    copied (once per file size and mtime) to ``$XDG_CACHE_HOME/bopcrane/ecos-<ver>/``.
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec("ecospy")  # no import: that would load libecosc.so (needs libtbb)
+    if spec is None or not spec.submodule_search_locations:
+        raise EngineError("ecospy is not installed")
+    src = Path(list(spec.submodule_search_locations)[0]) / "binaries" / "ecos"
+    if not src.is_file():
+        raise EngineError(f"ecospy ships no ecos executable for this platform ({src})")
+    if os.access(src, os.X_OK):
+        return src
+    try:
+        from importlib.metadata import version
+
+        ver = version("ecospy")
+    except Exception:
+        ver = "unknown"
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "bopcrane" / f"ecos-{ver}"
+    cache.mkdir(parents=True, exist_ok=True)
+    dst = cache / "ecos"
+    st = src.stat()
+    if not dst.exists() or dst.stat().st_size != st.st_size or dst.stat().st_mtime < st.st_mtime:
+        tmp = cache / f".ecos.{os.getpid()}.tmp"
+        shutil.copy2(src, tmp)
+        tmp.chmod(tmp.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+        os.replace(tmp, dst)
+    return dst
+
+
+def _libpython() -> Path:
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    names = [sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LDLIBRARY"),
+             f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"]
+    for name in names:
+        if name and (Path(libdir) / name).is_file() and str(name).endswith((".so", ".so.1.0")):
+            return Path(libdir) / name
+    raise EngineError(f"no shared libpython found in {libdir!r} (tried {names}); "
+                      "the ecos executable cannot load Python FMUs without one")
+
+
+def ecos_cli_env(base: Mapping[str, str] | None = None, *, workdir: str | os.PathLike) -> dict[str, str]:
+    """Environment for running ``ecos`` on pythonfmu FMUs.
+
+    - ``LD_PRELOAD=<libpython3.X.so>``: pythonfmu's export library calls the
+      Python C API without linking libpython.
+    - ``LD_LIBRARY_PATH`` += ``<sys.prefix>/lib``: ``libtbb.so.12`` from the
+      ``tbb`` wheel.
+    - ``PYTHONPATH=<workdir>/pyboot``: a ``sitecustomize.py`` that puts this
+      interpreter's site directories (with their ``.pth`` files) in front of
+      the embedded interpreter's ``sys.path``, so the FMUs import the same
+      numpy/scipy as in-process runs.
+    """
+    env = dict(os.environ if base is None else base)
+    tbb_dirs = [str(Path(sys.prefix) / "lib")]
+    old = env.get("LD_LIBRARY_PATH", "")
+    env["LD_LIBRARY_PATH"] = os.pathsep.join(tbb_dirs + ([old] if old else []))
+    pre = env.get("LD_PRELOAD", "")
+    env["LD_PRELOAD"] = " ".join([str(_libpython())] + ([pre] if pre else []))
+    boot = Path(workdir) / "pyboot"
+    boot.mkdir(parents=True, exist_ok=True)
+    sites = [p for p in site.getsitepackages() if Path(p).is_dir()]
+    (boot / "sitecustomize.py").write_text(
+        "# written by bopcrane_ssp.engines.ecos_cli_env: use the host venv's packages first\n"
+        "import site, sys\n"
+        "_before = list(sys.path)\n"
+        f"for _d in {sites!r}:\n"
+        "    site.addsitedir(_d)\n"
+        "sys.path[:] = [p for p in sys.path if p not in _before] + _before\n"
+    )
+    env["PYTHONPATH"] = str(boot)
+    return env
+
+
+def read_ecos_csv(path: str | os.PathLike, *, step: float, start_time: float = 0.0,
+                  variables: Sequence[str] | None = None) -> np.ndarray:
+    """Read an ecos CSV (``iterations, time, inst::var[REAL], ...``) into the ``run_ssp`` layout.
+
+    ecos prints reals with ``std::to_string`` (6 decimals, fixed) and the
+    time with 6 significant digits; the ``time`` column is rebuilt as
+    ``start_time + iterations * step``. Columns become ``inst.var``; only
+    ``[REAL]``, ``[INT]`` and ``[BOOL]`` columns are kept.
+    """
+    path = Path(path)
+    with open(path) as f:
+        header = [h.strip() for h in f.readline().split(",")]
+    flat = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, usecols=range(len(header)),
+                      converters=None, dtype=float)
+    names = []
+    keep = []
+    for j, h in enumerate(header[2:], start=2):
+        for tag in ("[REAL]", "[INT]", "[BOOL]"):
+            if h.endswith(tag):
+                names.append(h[: -len(tag)].replace("::", ".", 1))
+                keep.append(j)
+    if variables is not None:
+        missing = [v for v in variables if v not in names]
+        if missing:
+            raise EngineError(f"{path}: no columns {missing}")
+        sel = [keep[names.index(v)] for v in variables]
+        names = list(variables)
+    else:
+        sel = keep
+    rows = np.empty((flat.shape[0], len(sel) + 1))
+    rows[:, 0] = start_time + flat[:, 0] * step
+    rows[:, 1:] = flat[:, sel]
+    return _to_structured(rows, names)
+
+
+def run_ecos_cli(
+    ssp_path: str | os.PathLike,
+    *,
+    parameter_set: str | None = None,
+    stop_time: float,
+    step: float,
+    overrides: Mapping[str, Any] | None = None,
+    variables: Sequence[str] | None = None,
+    workdir: str | os.PathLike | None = None,
+    timeout: float | None = 1800.0,
+) -> np.ndarray:
+    """Run the SSP with the ``ecos`` executable (C++ host) and read its CSV.
+
+    Command (cwd = ``<workdir>/run``, environment :func:`ecos_cli_env`)::
+
+        ecos simulate --path <derived dir> --stepSize H --stopTime (T + H/2)
+             [--startTime t0] --parameterSet bopcrane_resolved --noParallel -l warn
+
+    The CSV ``<workdir>/run/ssp.csv`` has 6 decimals (see :func:`read_ecos_csv`):
+    for forces in N that is 1e-6 N, far below 1e-9 of their range.
+    ecos steps while ``t + H <= stopTime`` with ``t`` accumulated, so the
+    command asks for ``T + H/2``; it needs at least 10 steps (its progress
+    report divides by ``numSteps / 10``).
+    """
+    tmp = None
+    if workdir is None:
+        tmp = tempfile.TemporaryDirectory(prefix="bopcrane-ecos-")
+        workdir = tmp.name
+    workdir = Path(workdir)
+    try:
+        d, system, values = prepare_ssp_dir(ssp_path, workdir / "ssp", parameter_set=parameter_set,
+                                            overrides=overrides)
+        try:
+            n = _n_steps(system, stop_time, step)
+            cols = _columns(system, variables)
+            t0 = system.start_time
+        finally:
+            system.close()
+        if n < 10:
+            # ecos' progress callback computes i % (numSteps / 10): integer division by zero below 10 steps
+            raise CosimInputError(f"run_ecos_cli: ecos needs at least 10 steps (SIGFPE otherwise), got {n}")
+        run = workdir / "run"
+        run.mkdir(parents=True, exist_ok=True)
+        # ecos steps while t + H <= stopTime with t accumulated (t += H): ask for half a step more,
+        # else the rounding of t can drop the last step; numSteps = int(stopTime / H) is still n
+        cli_stop = t0 + (n + 0.5) * step
+        cmd = [str(ecos_executable()), "simulate", "--path", str(d), "--stepSize", repr(float(step)),
+               "--stopTime", repr(cli_stop), "--noParallel", "-l", "warn"]
+        if t0:
+            cmd += ["--startTime", repr(float(t0))]
+        if any(values.values()):
+            cmd += ["--parameterSet", RESOLVED_SET]
+        proc = subprocess.run(cmd, cwd=run, env=ecos_cli_env(workdir=workdir), capture_output=True,
+                              text=True, timeout=timeout)
+        if proc.returncode != 0:
+            raise EngineError(f"ecos exited with status {proc.returncode}: {' '.join(cmd)}\n"
+                              f"{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+        csvs = sorted(run.glob("*.csv"))
+        if not csvs:
+            raise EngineError(f"ecos wrote no CSV in {run}:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}")
+        res = read_ecos_csv(csvs[0], step=step, start_time=t0, variables=cols)
+        if len(res) != n + 1:
+            raise EngineError(f"ecos wrote {len(res)} rows, expected {n + 1} (steps 0..{n}): {csvs[0]}")
+        return res
+    finally:
+        if tmp is not None:
+            tmp.cleanup()

@@ -1,0 +1,309 @@
+"""The FMPy co-simulation master (`bopcrane.cosim.run_ssp`) on the packed BOPCrane.ssp."""
+
+from __future__ import annotations
+
+import math
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bopcrane.cosim import (
+    CosimError,
+    CosimInputError,
+    _Progress,
+    load_ssp,
+    read_results_csv,
+    resolve_parameters,
+    run_ssp,
+)
+from bopcrane_ssp.pack import pack_ssp
+
+G = 9.81
+M_FRAME, M_LOAD = 73_955.0, 550_000.0
+# Table 1 heave amplitudes a3 at heading 45 (MODEL.md section 5)
+A3_45 = {"operational_45": 0.1115, "survival_45": 0.3521}
+A3_OPERATIONAL_0 = 0.1343
+
+
+@pytest.fixture(scope="module")
+def ssp_file(tmp_path_factory, deck_fmu, crane_fmu) -> Path:
+    return pack_ssp(tmp_path_factory.mktemp("ssp"), {"deck_motion": deck_fmu, "bopcrane": crane_fmu})
+
+
+@pytest.fixture(scope="module")
+def base_run(ssp_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("base")
+    res = run_ssp(ssp_file, parameter_set="operational_45", stop_time=1.0, step=0.01, out_dir=out, progress=False)
+    return res, out
+
+
+def _deck_z_at_quarter_period(ssp_file, parameter_set, **overrides):
+    """deck.z at t = T/4 = 2.5 s with the ramp off: z0 + a3 sin(pi/2) = z0 + a3."""
+    ov = {"deck.ramp.time": 0.0, **overrides}
+    res = run_ssp(ssp_file, parameter_set=parameter_set, stop_time=2.5, step=0.05, overrides=ov, progress=False)
+    assert res["time"][-1] == 2.5
+    return res["deck.deck.z"][-1]
+
+
+# --------------------------------------------------------------------------- layout, grid, files
+
+
+def test_columns_are_time_then_every_output(base_run, ssp_file):
+    res, _ = base_run
+    with load_ssp(ssp_file) as system:
+        expected = ["time"] + [
+            f"{c}.{v.name}" for c, comp in system.components.items() for v in comp.variables.values()
+            if v.causality == "output"
+        ]
+    assert list(res.dtype.names) == expected
+    for name in ("crane.P1.Fz", "crane.rope1.F", "crane.guide.Fy_sum", "crane.deck_load.Fz", "deck.deck.z"):
+        assert name in res.dtype.names
+
+
+def test_csv_round_trips_bit_exact_and_plot_written(base_run):
+    res, out = base_run
+    back = read_results_csv(out / "results.csv")
+    assert back.dtype.names == res.dtype.names
+    for name in res.dtype.names:  # %.17g round-trips every double
+        np.testing.assert_array_equal(back[name], res[name])
+    header = (out / "results.csv").read_text().splitlines()[0]
+    assert header.startswith("time,deck.deck.x,")
+    assert (out / "results.png").stat().st_size > 10_000
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]  # atomic writes left no temp files
+
+
+def test_time_grid_is_t0_plus_k_h_and_decimation_picks_rows(ssp_file, base_run):
+    res, _ = base_run
+    np.testing.assert_array_equal(res["time"], np.arange(101) * 0.01)  # k * H, not a running sum
+    dec = run_ssp(ssp_file, parameter_set="operational_45", stop_time=1.0, step=0.01, output_interval=0.05,
+                  progress=False)
+    np.testing.assert_array_equal(dec["time"], np.arange(0, 101, 5) * 0.01)
+    for name in ("crane.P1.Fz", "crane.rope1.F", "deck.deck.z"):  # same computation, recorded less often
+        np.testing.assert_array_equal(dec[name], res[name][::5])
+
+
+def test_initial_row_is_the_static_equilibrium(base_run):
+    """MODEL.md section 9: sum P.Fz = (m_F + m_L) g at the level deck of t0 (ramp: deck at rest at t0)."""
+    res, _ = base_run
+    total = sum(res[f"crane.P{k}.Fz"][0] for k in range(1, 5))
+    # Newton statics converge far below 1e-9 relative; the check is against the closed form
+    assert total == pytest.approx((M_FRAME + M_LOAD) * G, rel=1e-9)
+    assert res["crane.rope1.F"][0] == pytest.approx(2_697_750.0, rel=1e-9)
+    assert res["crane.deck_load.Fz"][0] == pytest.approx(-(M_FRAME + M_LOAD) * G, rel=1e-9)
+
+
+# --------------------------------------------------------------------------- parameters
+
+
+@pytest.mark.parametrize("name", sorted(A3_45))
+def test_parameter_set_sets_the_heave_amplitude(ssp_file, name):
+    # deck.z = 36 + a3 at t = 2.5 s; the deck model is exact to rounding: 1e-12 m
+    assert _deck_z_at_quarter_period(ssp_file, name) == pytest.approx(36.0 + A3_45[name], abs=1e-12)
+
+
+def test_no_parameter_set_applies_each_components_first_binding(ssp_file):
+    # like libcosim's default: the first binding of the deck is operational_0
+    assert _deck_z_at_quarter_period(ssp_file, None) == pytest.approx(36.0 + A3_OPERATIONAL_0, abs=1e-12)
+
+
+def test_override_wins_over_parameter_set(ssp_file):
+    z = _deck_z_at_quarter_period(ssp_file, "survival_45", **{"deck.sea.condition": 0})
+    assert z == pytest.approx(36.0 + A3_45["operational_45"], abs=1e-12)
+
+
+def test_crane_override_changes_the_statics(ssp_file):
+    m = 500_000.0
+    res = run_ssp(ssp_file, parameter_set="operational_45", stop_time=0.02, step=0.01,
+                  overrides={"crane.load.mass": m}, progress=False)
+    total = sum(res[f"crane.P{k}.Fz"][0] for k in range(1, 5))
+    assert total == pytest.approx((M_FRAME + m) * G, rel=1e-9)
+
+
+def test_resolve_parameters_order_and_types(ssp_file):
+    with load_ssp(ssp_file) as system:
+        vals = resolve_parameters(system, "survival_90", {"crane.drive.mode": 1, "crane.guide.backlash_x": "0"})
+    assert vals["deck"] == {"sea.condition": 1, "sea.heading": 90.0}
+    assert type(vals["deck"]["sea.condition"]) is int
+    assert vals["crane"] == {"drive.mode": 1, "guide.backlash_x": 0.0}
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def _run(ssp, **kw):
+    args = dict(stop_time=0.1, step=0.01, progress=False)
+    args.update(kw)
+    return run_ssp(ssp, **args)
+
+
+@pytest.mark.parametrize(
+    "kwargs, pattern",
+    [
+        (dict(parameter_set="operational_46"), r"unknown parameter set 'operational_46'.*did you mean 'operational_45'"),
+        (dict(overrides={"crane.guide.backlash": 0.0}), r"unknown variable 'crane.guide.backlash'.*'crane.guide.backlash_x'"),
+        (dict(overrides={"crne.guide.backlash_x": 0.0}), r"unknown variable 'crne.guide.backlash_x'.*'crane.guide.backlash_x'"),
+        (dict(overrides={"crane.P1.Fz": 1.0}), r"'crane.P1.Fz' has causality 'output'.*only parameters and inputs"),
+        (dict(overrides={"crane.drive.mode": 0.5}), r"does not fit Integer variable 'drive.mode'"),
+        (dict(overrides={"crane.rope.k": float("nan")}), r"does not fit Real variable 'rope.k'"),
+        (dict(step=0.0), r"step: must be a finite number > 0, got 0.0"),
+        (dict(step=-0.01), r"step: must be a finite number > 0"),
+        (dict(output_interval=0.015), r"output_interval = 0.015 s is not a positive multiple of step = 0.01 s"),
+        (dict(stop_time=0.105), r"stop_time - start_time = 0.105 s is not a positive multiple of step"),
+        (dict(stop_time=0.0), r"is not a positive multiple of step"),
+        (dict(time_grid="weird"), r"time_grid"),
+    ],
+)
+def test_bad_input_is_a_clear_error(ssp_file, kwargs, pattern):
+    with pytest.raises(CosimInputError, match=pattern):
+        _run(ssp_file, **kwargs)
+
+
+def test_missing_or_non_ssp_file(tmp_path):
+    with pytest.raises(CosimInputError, match="no such file"):
+        _run(tmp_path / "nope.ssp")
+    junk = tmp_path / "junk.ssp"
+    junk.write_text("not a zip")
+    with pytest.raises(CosimInputError, match="is not an SSP archive"):
+        _run(junk)
+    assert issubclass(CosimInputError, ValueError)
+
+
+def test_unknown_keyword_is_an_error(ssp_file):
+    with pytest.raises(TypeError):
+        _run(ssp_file, paramter_set="operational_45")
+
+
+# --------------------------------------------------------------------------- stepping schemes
+
+
+def test_jacobi_and_gauss_seidel_differ_as_expected(ssp_file):
+    """At t0 the ramped deck is at rest; Jacobi steps [0, H] on those inputs, Gauss-Seidel on the deck at H."""
+    kw = dict(parameter_set="operational_45", stop_time=0.01, step=0.01, progress=False)
+    jac = run_ssp(ssp_file, jacobi=True, **kw)
+    gs = run_ssp(ssp_file, **kw)
+    # Jacobi: the crane stays in its static state to the statics' residual (< 1e-3 N on 1.5e6 N)
+    assert abs(jac["crane.P1.Fz"][1] - jac["crane.P1.Fz"][0]) < 1e-3
+    # Gauss-Seidel: the deck has moved during [0, H]; the leg load changes by newtons
+    assert abs(gs["crane.P1.Fz"][1] - gs["crane.P1.Fz"][0]) > 0.1
+    np.testing.assert_array_equal(jac["deck.deck.z"], gs["deck.deck.z"])
+
+
+# --------------------------------------------------------------------------- FMU failure
+
+FAILING_DECK = '''
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Status
+
+AX = ["x", "y", "z", "psi", "theta", "phi"]
+
+
+class FailingDeck(Fmi2Slave):
+    """Stand-in deck: constant pose; fails from t = fail.time on (exception or refused step)."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.condition = 0
+        self.fail_time = 0.25
+        self.refuse = False
+        self.values = {a + s: 0.0 for a in AX for s in ("", "_dot", "_ddot")}
+        self.values["z"] = 36.0
+        self.register_variable(Integer("sea.condition", causality=Fmi2Causality.parameter,
+                                       variability=Fmi2Variability.fixed,
+                                       getter=lambda: self.condition, setter=lambda v: setattr(self, "condition", v)))
+        self.register_variable(Real("fail.time", causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                                    getter=lambda: self.fail_time, setter=lambda v: setattr(self, "fail_time", v)))
+        self.register_variable(Real("fail.refuse", causality=Fmi2Causality.parameter,
+                                    variability=Fmi2Variability.fixed,
+                                    getter=lambda: float(self.refuse), setter=lambda v: setattr(self, "refuse", v > 0)))
+        for a in AX:
+            for s in ("", "_dot", "_ddot"):
+                self.register_variable(Real("deck." + a + s, causality=Fmi2Causality.output,
+                                            getter=(lambda k=a + s: self.values[k])))
+
+    def do_step(self, t, dt):
+        if t >= self.fail_time - 1e-12:
+            if self.refuse:
+                self.log("deck refuses the step on purpose", status=Fmi2Status.error)
+                return False
+            raise RuntimeError("deck failure on purpose at t=%g" % t)
+        return True
+'''
+
+
+@pytest.fixture(scope="module")
+def failing_ssp(tmp_path_factory, crane_fmu) -> Path:
+    from pythonfmu.builder import FmuBuilder
+
+    d = tmp_path_factory.mktemp("failing")
+    script = d / "failing_deck.py"  # not "deck_motion": that name is the project package
+    script.write_text(FAILING_DECK)
+    fmu = FmuBuilder.build_FMU(script, dest=d / "fmu")
+    return pack_ssp(d / "ssp", {"deck_motion": Path(fmu), "bopcrane": crane_fmu})
+
+
+def test_fmu_exception_stops_run_keeps_rows_and_names_fmu(failing_ssp, tmp_path):
+    with pytest.warns(UserWarning, match="has no variable 'sea.heading'; ignored"):
+        with pytest.raises(CosimError) as info:
+            run_ssp(failing_ssp, parameter_set="operational_45", stop_time=1.0, step=0.01, out_dir=tmp_path,
+                    progress=False)
+    err = info.value
+    assert err.component == "deck" and err.call == "doStep"
+    assert err.time == pytest.approx(0.25, abs=1e-12)
+    assert "deck failure on purpose at t=0.25" in err.fmu_message  # captured through the FMI logger
+    assert "'deck'" in str(err) and "0.25" in str(err)
+    assert isinstance(err, RuntimeError)
+    # rows t = 0 .. 0.24 are complete; the failing step [0.25, 0.26] never finished (t=0.25 recorded before it)
+    np.testing.assert_array_equal(err.results["time"], np.arange(26) * 0.01)
+    on_disk = read_results_csv(tmp_path / "results.csv")
+    np.testing.assert_array_equal(on_disk["crane.P1.Fz"], err.results["crane.P1.Fz"])
+    assert err.csv_path == tmp_path / "results.csv"
+    assert not (tmp_path / "results.png").exists()
+
+
+def test_refused_step_is_an_error_too(failing_ssp):
+    with pytest.warns(UserWarning):
+        with pytest.raises(CosimError, match=r"'deck' failed in doStep at t = 0.5 s.*refuses the step on purpose"):
+            run_ssp(failing_ssp, parameter_set="operational_45", stop_time=1.0, step=0.05,
+                    overrides={"deck.fail.refuse": 1.0, "deck.fail.time": 0.5}, progress=False)
+
+
+# --------------------------------------------------------------------------- CLI and progress
+
+
+def test_cli_cosim_end_to_end(ssp_file, tmp_path, capsys):
+    from bopcrane.cli import main
+
+    rc = main(["cosim", str(ssp_file), "--parameter-set", "operational_45", "--stop-time", "0.5", "--step", "0.01",
+               "--output-interval", "0.05", "--jacobi", "--set", "crane.guide.backlash_x=0",
+               "--set", "crane.guide.backlash_y=0", "--out", str(tmp_path), "--no-progress"])
+    assert rc == 0
+    res = read_results_csv(tmp_path / "results.csv")
+    np.testing.assert_array_equal(res["time"], np.arange(0, 51, 5) * 0.01)
+    lib = run_ssp(ssp_file, parameter_set="operational_45", stop_time=0.5, step=0.01, output_interval=0.05,
+                  jacobi=True, overrides={"crane.guide.backlash_x": 0, "crane.guide.backlash_y": 0}, progress=False)
+    np.testing.assert_array_equal(res["crane.guide.Fy_sum"], lib["crane.guide.Fy_sum"])
+    assert "11 rows" in capsys.readouterr().out
+
+
+def test_cli_cosim_bad_input(ssp_file, tmp_path, capsys):
+    from bopcrane.cli import main
+
+    rc = main(["cosim", str(ssp_file), "--parameter-set", "calm", "--stop-time", "0.1", "--step", "0.01",
+               "--out", str(tmp_path)])
+    assert rc == 2
+    assert "unknown parameter set 'calm'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["cosim", str(ssp_file), "--stop-time", "0.1", "--step", "0.01", "--set", "oops", "--out", str(tmp_path)])
+
+
+def test_progress_bar_text(capsys):
+    bar = _Progress(total=10, t_end=1.0, enabled=True, delay=0.0)
+    bar.update(10, 1.0)
+    bar.done()
+    err = capsys.readouterr().err
+    assert "100.0%" in err and "t =     1.00/1.00 s" in err and err.endswith("\n")
+    quiet = _Progress(total=10, t_end=1.0, enabled=False, delay=0.0)
+    quiet.update(10, 1.0)
+    assert capsys.readouterr().err == ""
