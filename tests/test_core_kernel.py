@@ -315,3 +315,20 @@ def test_extrapolate_grid_equals_extrapolate():
     G = kernel.extrapolate_grid(u0, taus)
     for tau, row in zip(taus, G):
         assert np.array_equal(row, extrapolate(u0, float(tau)))
+
+
+def test_kernel_is_built_where_a_compiler_is():
+    """Where a C compiler exists the install builds the kernel; not finding it
+    then means a packaging fault, or the source tree shadowing the installed
+    package (``python -m pytest`` from the repo root after a non-editable
+    install: run ``pytest``, or install with ``pip install -e .``)."""
+    import shutil
+    import sysconfig
+    from pathlib import Path
+
+    cc = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(cc) is None:
+        pytest.skip(f"no C compiler ({cc}): the numpy path is the expected one")
+    assert kernel.available(), (
+        f"compiled kernel not importable from {Path(kernel.__file__).parent} ({kernel.IMPORT_ERROR}); "
+        "run `pytest` (not `python -m pytest`) after a non-editable install, or `pip install -e .`")
