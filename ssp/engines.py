@@ -27,9 +27,11 @@ name in ecos. Both hosts then apply it with their own SSV readers.
 
 *Stepping.* Both hosts step Jacobi: every FMU steps from the same t_k with
 the inputs of t_k, then the outputs are exchanged. Compare them with
-``run_ssp(..., jacobi=True)``. Time: libcosim keeps int64 nanoseconds
-(``t_k = k * round(H * 1e9) / 1e9``), ecos accumulates ``t += H`` (the
-``time_grid`` option of ``run_ssp`` reproduces either).
+``run_ssp(..., jacobi=True)``. Time: libcosim keeps int64 nanoseconds and
+passes ``t_k = ns_k / 1e9`` with step ``t_{k+1} - t_k`` (not H), ecos
+accumulates ``t += H`` and passes H; ``run_ssp(time_grid="nanoseconds" |
+"accumulate")`` reproduces either, and then the results are bit-identical
+(measured: 30 s of operational_45, with and without guide impacts).
 
 *Python FMUs in a C++ host.* In-process from this Python (libcosimpy, ecospy)
 the pythonfmu FMUs need nothing. The ``ecos`` executable loads
