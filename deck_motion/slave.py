@@ -11,8 +11,11 @@ FMI behaviour
   the start time.  PythonFMU 0.7 ignores the return value of this call and
   turns any exception into fmi2Fatal (and frees the Python instance), so a bad
   parameter is *logged* with status fmi2Error, naming parameter, value and
-  allowed range, the outputs become NaN and every later ``do_step`` returns
-  False, which the wrapper reports as fmi2Discard, with the message again.
+  allowed range, and the outputs become NaN.  The build's status shim
+  (``fmu/fmi2_shim.c``) returns the worst status logged during a call, so
+  ``fmi2ExitInitializationMode`` returns fmi2Error, and every later
+  ``fmi2DoStep`` is refused with fmi2Error and the message again.  (Without
+  the shim: fmi2OK and fmi2Discard, the messages alike.)
 - ``do_step(t, H)`` sets the outputs at ``t + H`` and returns True.
 
 ``sea.heading`` is a Real (degrees) rather than an Integer: FMI 2.0 gives

@@ -18,7 +18,18 @@ module wraps ``pythonfmu.builder.FmuBuilder.build_FMU`` and then
   FMU, so identical sources give a byte-identical FMU while any change of
   code gives a new GUID (masters cache by GUID);
 - writes the zip deterministically: sorted entries, fixed time stamps and
-  permissions, no ``__pycache__``.
+  permissions, no ``__pycache__``;
+- puts the *status shim* (``fmi2_shim.c``, compiled here with the system C
+  compiler, cached by source hash) at ``binaries/linux64/<model>.so`` and
+  PythonFMU's library beside it as ``binaries/linux64/libpythonfmu-export.so``.
+  The shim forwards every fmi2 call and returns the worse of PythonFMU's
+  status and the worst status the slave *logged during the call*: PythonFMU
+  0.7 ignores the Python return value of ``exit_initialization_mode`` and
+  reports a failed ``do_step`` as fmi2Discard, so without it a bad parameter
+  returns fmi2OK.  The slaves log their failures with ``Fmi2Status.error``,
+  so a bad parameter makes ``fmi2ExitInitializationMode`` and a failed step
+  ``fmi2DoStep`` return fmi2Error (see the header of ``fmi2_shim.c``).  The
+  other platforms' binaries (win64) are PythonFMU's, unchanged.
 
 The FMU runs in any Python where numpy and scipy import: the project packages
 ``bopcrane`` and ``deck_motion`` travel in ``resources/``.
@@ -27,14 +38,19 @@ The FMU runs in any Python where numpy and scipy import: the project packages
 from __future__ import annotations
 
 import hashlib
+import importlib.machinery
 import importlib.util
 import inspect
 import math
+import os
 import re
+import shlex
 import shutil
+import subprocess
 import sys
 import tempfile
 import uuid
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Dict, Iterable, Mapping, Optional
@@ -49,6 +65,9 @@ __all__ = [
     "PROJECT_ROOT",
     "DECK_SLAVE",
     "CRANE_SLAVE",
+    "SHIM_SOURCE",
+    "SHIM_TARGET",
+    "compile_shim",
 ]
 
 HERE = Path(__file__).resolve().parent
@@ -56,6 +75,10 @@ HERE = Path(__file__).resolve().parent
 PROJECT_ROOT = HERE.parent
 DECK_SLAVE = PROJECT_ROOT / "deck_motion" / "slave.py"
 CRANE_SLAVE = HERE / "crane_slave.py"
+#: C source of the linux64 status shim.
+SHIM_SOURCE = HERE / "fmi2_shim.c"
+#: Name of PythonFMU's own library inside the FMU, next to the shim (compiled into the shim).
+SHIM_TARGET = "libpythonfmu-export.so"
 
 #: Capabilities set in ``<CoSimulation>`` for every FMU of the project.
 DEFAULT_OPTIONS = {
@@ -266,12 +289,125 @@ def _load_slave_class(script: Path, module_name: str):
 PACKAGE_SUFFIXES = (".py", ".toml", ".json", ".txt")
 
 
+def _is_extension_module(name: str) -> bool:
+    """True for a compiled extension module the *running* interpreter can import.
+
+    ``<module><suffix>`` with a suffix of ``importlib.machinery.EXTENSION_SUFFIXES``
+    (``.cpython-311-x86_64-linux-gnu.so``, ``.abi3.so``, ``.so`` here) and a
+    module name that is an identifier: ``_kernel.cpython-311-x86_64-linux-gnu.so``
+    is bundled, a stale ``_kernel.cpython-310-...so`` of another interpreter is
+    not (its stem is no identifier under the bare ``.so`` suffix).  An FMU run
+    by another Python version does not find its kernel and `bopcrane.kernel`
+    falls back to numpy.
+    """
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        if name.endswith(suffix) and name[: -len(suffix)].isidentifier():
+            return True
+    return False
+
+
 def _ignore_non_package(folder, names):
     return [
         n for n in names
         if n == "__pycache__" or n.startswith(".")
-        or (not (Path(folder) / n).is_dir() and not n.endswith(PACKAGE_SUFFIXES))
+        or (not (Path(folder) / n).is_dir() and not n.endswith(PACKAGE_SUFFIXES) and not _is_extension_module(n))
     ]
+
+
+# ----------------------------------------------------------------- status shim
+
+#: Flags of the shim compile.  No ``-g`` and ``-s`` (strip): no paths or time
+#: stamps in the binary, so the same source and compiler give the same bytes
+#: (and the FMU's GUID stays deterministic).
+SHIM_CFLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-s", f'-DSHIM_TARGET="{SHIM_TARGET}"')
+SHIM_LIBS = ("-ldl", "-lpthread")
+
+
+def _c_compiler() -> list:
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        cmd = shlex.split(cc)
+        if shutil.which(cmd[0]) is None:
+            raise BuildError(f"CC = {cc!r}: compiler {cmd[0]!r} not found")
+        return cmd
+    for name in ("cc", "gcc", "clang"):
+        path = shutil.which(name)
+        if path:
+            return [path]
+    raise BuildError(
+        "no C compiler found (tried $CC, cc, gcc, clang): the FMUs' linux64 status shim "
+        f"({SHIM_SOURCE.name}) is compiled at build time. Install gcc (Debian/Ubuntu: apt-get install gcc) "
+        "or set CC; or build with status_shim=False, and then a bad parameter is only logged "
+        "(fmi2ExitInitializationMode returns fmi2OK) and a failed step returns fmi2Discard"
+    )
+
+
+def _fmi2_headers() -> Path:
+    try:
+        import fmpy
+    except ImportError as e:  # pragma: no cover - fmpy is a build dependency
+        raise BuildError("the status shim needs the FMI 2.0 headers that FMPy ships (pip install fmpy)") from e
+    inc = Path(fmpy.__file__).parent / "c-code"
+    if not (inc / "fmi2Functions.h").is_file():
+        raise BuildError(f"FMI 2.0 headers not found in {inc}")
+    return inc
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("BOPCRANE_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "bopcrane")
+    return Path(root) / "fmi2_shim"
+
+
+def compile_shim() -> bytes:
+    """The linux64 status shim, compiled with the system C compiler (cached).
+
+    The cache key is a hash of the shim source, the three FMI 2.0 headers,
+    the flags and the compiler's ``--version`` text; the cache lives in
+    ``$BOPCRANE_CACHE`` or ``~/.cache/bopcrane/fmi2_shim`` (a build without a
+    writable cache compiles each time).
+
+    Returns
+    -------
+    bytes
+        The shared library.
+
+    Raises
+    ------
+    BuildError
+        No compiler, or the compile failed (its output in the message).
+    """
+    cc = _c_compiler()
+    inc = _fmi2_headers()
+    try:
+        version = subprocess.run(cc + ["--version"], capture_output=True, text=True, timeout=60).stdout
+    except (OSError, subprocess.SubprocessError) as e:
+        raise BuildError(f"C compiler {cc} does not run: {e}") from e
+    h = hashlib.sha256()
+    for part in (SHIM_SOURCE.read_bytes(), *(
+            (inc / n).read_bytes() for n in ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")),
+            "\0".join(SHIM_CFLAGS + SHIM_LIBS).encode(), version.encode()):
+        h.update(hashlib.sha256(part).digest())
+    key = h.hexdigest()[:32]
+    cached = _cache_dir() / f"{key}.so"
+    if cached.is_file():
+        return cached.read_bytes()
+    with tempfile.TemporaryDirectory(prefix="bopcrane_shim_") as tmp:
+        # compile from a copy under a fixed relative name: no absolute path reaches the object
+        shutil.copyfile(SHIM_SOURCE, Path(tmp) / "fmi2_shim.c")
+        cmd = cc + list(SHIM_CFLAGS) + ["-I", str(inc), "-o", "fmi2_shim.so", "fmi2_shim.c"] + list(SHIM_LIBS)
+        run = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=300)
+        if run.returncode != 0:
+            raise BuildError(f"compiling the status shim failed ({shlex.join(cmd)}):\n{run.stderr[-4000:]}")
+        data = (Path(tmp) / "fmi2_shim.so").read_bytes()
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        part = cached.with_suffix(f".{os.getpid()}.part")
+        part.write_bytes(data)
+        part.replace(cached)
+    except OSError:
+        pass  # no writable cache: compile again next time
+    return data
 
 
 def build_fmu(
@@ -281,6 +417,7 @@ def build_fmu(
     model_name: str,
     project_files: Iterable[Path],
     options: Optional[Mapping[str, bool]] = None,
+    status_shim: Optional[bool] = None,
 ) -> Path:
     """Build ``out_dir/<model_name>.fmu`` from a PythonFMU slave script.
 
@@ -300,6 +437,11 @@ def build_fmu(
         Packages or files copied into ``resources/`` (importable there).
     options : mapping, optional
         ``<CoSimulation>`` capability flags; defaults to `DEFAULT_OPTIONS`.
+    status_shim : bool, optional
+        Put the status shim in front of PythonFMU's linux64 library (module
+        docstring).  Default: on a Linux build host yes (a missing C compiler
+        is then a `BuildError`); elsewhere no, with a warning (the linux64
+        shim cannot be compiled there).
 
     Returns
     -------
@@ -321,6 +463,12 @@ def build_fmu(
     if not slave_script.is_file():
         raise BuildError(f"slave script {slave_script} does not exist")
     opts = dict(DEFAULT_OPTIONS if options is None else options)
+    if status_shim is None:
+        status_shim = sys.platform.startswith("linux")
+        if not status_shim:
+            warnings.warn(f"building {model_name} on {sys.platform}: no linux64 status shim, so a bad parameter "
+                          "is only logged (fmi2ExitInitializationMode returns fmi2OK)", stacklevel=2)
+    shim = compile_shim() if status_shim else None
     module_name = f"{model_name}_slave"
     out_dir.mkdir(parents=True, exist_ok=True)
 
@@ -377,6 +525,13 @@ def build_fmu(
                     old_id = stem
                     name = f"{folder}/{model_name}{dot}{ext}"
                 entries[name] = zin.read(info)
+
+    if shim is not None:
+        lib = f"binaries/linux64/{model_name}.so"
+        if lib not in entries:
+            raise BuildError(f"PythonFMU wrote no {lib}: cannot put the status shim in front of it")
+        entries[f"binaries/linux64/{SHIM_TARGET}"] = entries[lib]
+        entries[lib] = shim
 
     md_blank = fix_model_description(md_raw, model_name=model_name, units=units, guid="")
     h = hashlib.sha256(md_blank)

@@ -22,18 +22,36 @@ FMI behaviour
 - ``do_step(t, H)`` calls ``stepper.do_step(t, H, u)`` and copies the outputs.
 
 Errors never escape as Python exceptions: PythonFMU 0.7 maps any exception to
-fmi2Fatal *and frees the Python instance*, and it ignores the return value of
-``exit_initialization_mode``.  So a bad parameter or a failed statics is
-logged with status fmi2Error (message naming parameter, value and allowed
-range), the outputs become NaN, and every ``do_step`` after it returns False
-(fmi2Discard, the strongest status PythonFMU lets ``do_step`` return) with the
-message again.  A failed step (non-finite input, divergence) is logged with
-the time, returns fmi2Discard and leaves the state at the start of the step,
-so a master can restore an FMU state or retry with a smaller step.
+fmi2Fatal *and frees the Python instance*.  Every failure is *logged with
+status fmi2Error* instead, and the status shim in front of PythonFMU's
+library (``fmi2_shim.c``, put in by the build) makes the FMI call return the
+worst status logged during it:
+
+- a bad parameter or a failed statics: the message names parameter, value and
+  allowed range; the outputs become NaN (no silent fallback);
+  ``fmi2ExitInitializationMode`` returns **fmi2Error**, and every later
+  ``fmi2DoStep`` is refused with fmi2Error and the message again;
+- a failed step (non-finite input, a state that diverges or leaves the sane
+  envelope): the message gives the time; ``fmi2DoStep`` returns **fmi2Error**
+  and the state and outputs stay those at the start of the step.  FMI 2.0
+  says of fmi2Error: the simulation cannot go on with this instance, but it
+  can be restarted from an FMU state got before (fmi2SetFMUstate).  That is
+  exactly the situation (the inputs or the step cannot be integrated, a retry
+  of the same step cannot succeed, and the saved states are intact), so the
+  FMU holds to it: further ``fmi2DoStep`` calls are refused (fmi2Error) until
+  ``fmi2SetFMUstate`` or ``fmi2Reset``.  fmi2Discard was the alternative; it
+  promises "a subinterval was computed, ask fmi2LastSuccessfulTime", which
+  tells the master nothing useful here and lets a careless master step on;
+- a ``doStep`` from a time other than the FMU's own: refused, fmi2Error, the
+  state untouched (a master error, not a failed computation: no lock).
+
+Without the shim (a build with ``status_shim=False``, or the win64 binary)
+the same messages are logged but PythonFMU returns fmi2OK from
+``fmi2ExitInitializationMode`` and fmi2Discard from ``fmi2DoStep``.
 
 FMU state (``canGetAndSetFMUstate``, ``canSerializeFMUstate``): every variable
 value, the parameters the stepper was built with, ``stepper.get_state()``
-(time, x, last inputs), the error text.  JSON of Python floats round-trips
+(time, x, last inputs), the error texts (initialisation, failed step).  JSON of Python floats round-trips
 bit for bit.
 """
 
@@ -70,7 +88,8 @@ class CraneSlave(Fmi2Slave):
         self._values = {}
         self._stepper = None
         self._built_params = None
-        self._error = None
+        self._error = None  # initialisation failed: the message
+        self._step_error = None  # a step failed: the message; doStep refused until a state is set
         self._initialized = False
         self._t0 = 0.0
         for name in INPUT_NAMES:
@@ -133,6 +152,7 @@ class CraneSlave(Fmi2Slave):
     def exit_initialization_mode(self):
         self._initialized = True
         self._error = None
+        self._step_error = None
         flat = self._params_flat()
         try:
             self._stepper = self._build(flat, self._t0, self._inputs())
@@ -152,6 +172,11 @@ class CraneSlave(Fmi2Slave):
             msg = self._error or "bopcrane: doStep called before initialisation"
             self.log(f"{msg} (doStep at t = {current_time!r} s refused)", Fmi2Status.error)
             return False
+        if self._step_error is not None:
+            self.log(f"bopcrane: doStep at t = {current_time!r} s refused: an earlier step failed "
+                     f"({self._step_error}); set an FMU state saved before it (fmi2SetFMUstate) or reset",
+                     Fmi2Status.error)
+            return False
         own = self._stepper.time
         if abs(current_time - own) > _TIME_RTOL * max(1.0, abs(own)):
             self.log(
@@ -163,15 +188,18 @@ class CraneSlave(Fmi2Slave):
         try:
             self._stepper.do_step(current_time, step_size, self._inputs())
         except (BopCraneError, ValueError, RuntimeError, ArithmeticError) as e:
-            self.log(f"bopcrane: doStep from t = {current_time!r} s, H = {step_size!r} s failed: {e}",
-                     Fmi2Status.error)
-            return False
+            return self._step_failed(f"bopcrane: doStep from t = {current_time!r} s, H = {step_size!r} s "
+                                     f"failed: {e}")
         except Exception as e:  # FMI boundary, see exit_initialization_mode
-            self.log(f"bopcrane: internal error in doStep from t = {current_time!r} s: {e!r}\n"
-                     + traceback.format_exc(), Fmi2Status.error)
-            return False
+            return self._step_failed(f"bopcrane: internal error in doStep from t = {current_time!r} s: {e!r}\n"
+                                     + traceback.format_exc())
         self._set_outputs()
         return True
+
+    def _step_failed(self, msg: str) -> bool:
+        self._step_error = msg.splitlines()[0]
+        self.log(msg + "; the state is left at the start of the step", Fmi2Status.error)
+        return False
 
     # ------------------------------------------------------------ FMU state
 
@@ -181,6 +209,7 @@ class CraneSlave(Fmi2Slave):
             "built_params": None if self._built_params is None else dict(self._built_params),
             "stepper": None if self._stepper is None else [float(x) for x in self._stepper.get_state()],
             "error": self._error,
+            "step_error": self._step_error,
             "initialized": self._initialized,
             "t0": self._t0,
         }
@@ -193,6 +222,7 @@ class CraneSlave(Fmi2Slave):
                     self._values[name] = int(values[name]) if isinstance(self._values[name], int) else float(
                         values[name])
             self._error = state["error"]
+            self._step_error = state.get("step_error")
             self._initialized = state["initialized"]
             self._t0 = state["t0"]
             built = state["built_params"]

@@ -88,17 +88,18 @@ def unpacked(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def open_slave(unpacked):
-    """Return ``open_slave(fmu, capture, name) -> FMU2Slave`` instantiated with debug logging on.
+    """Return ``open_slave(fmu, capture, name, logging_on=True) -> FMU2Slave``, instantiated.
 
-    PythonFMU 0.7 passes messages to the FMI logger only when logging is on.
-    Callers free the instance (``slave.freeInstance()``).
+    With debug logging on every message reaches ``capture``; with it off the
+    FMUs' status shim still passes on warnings and errors (PythonFMU alone
+    would pass on nothing).  Callers free the instance (``slave.freeInstance()``).
     """
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
 
     keep = []  # the ctypes callbacks must outlive the instances
 
-    def _open(fmu: Path, capture: LogCapture, name: str = "inst") -> FMU2Slave:
+    def _open(fmu: Path, capture: LogCapture, name: str = "inst", logging_on: bool = True) -> FMU2Slave:
         d = unpacked(fmu)
         md = read_model_description(str(d))
         slave = FMU2Slave(
@@ -112,7 +113,7 @@ def open_slave(unpacked):
         cb.allocateMemory = defaultCallbacks.allocateMemory
         cb.freeMemory = defaultCallbacks.freeMemory
         keep.append(cb)
-        slave.instantiate(callbacks=cb, loggingOn=True)
+        slave.instantiate(callbacks=cb, loggingOn=logging_on)
         slave.md = md
         slave.vr = {v.name: v.valueReference for v in md.modelVariables}
         return slave

@@ -1,10 +1,10 @@
-"""The crane FMU (MODEL.md section 6): interface, FMU state, errors, and the
-same computation as the in-process core."""
+"""The crane FMU (MODEL.md section 6): interface, FMU state, instances, and
+running from its own resources.  Error statuses: ``test_fmu_errors.py``;
+FMU vs in-process runs: ``test_fmu_accuracy.py``."""
 
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
 from deck_motion import DECK_SIGNAL_NAMES, DeckMotion
@@ -183,97 +183,6 @@ def test_reset_gives_a_fresh_instance(crane_fmu, open_slave, log_capture):
     assert s.getReal(vr) == fresh.getReal(vr)
     s.freeInstance()
     fresh.freeInstance()
-
-
-@pytest.mark.parametrize(
-    "reals, ints, words",
-    [
-        ({"rope.k": -1.0}, {}, ["rope.k", "-1.0", "> 0"]),
-        ({"guide.backlash_x": -0.01}, {}, ["guide.backlash_x", "-0.01", ">= 0"]),
-        ({}, {"drive.mode": 3}, ["drive.mode", "3", "0 or 1"]),
-    ],
-)
-def test_bad_parameter_is_an_error_naming_it(crane_fmu, open_slave, log_capture, reals, ints, words):
-    s = open_slave(crane_fmu, log_capture)
-    # PythonFMU 0.7 ignores the Python return value of exitInitializationMode:
-    # the call returns fmi2OK, the error is logged with status fmi2Error ...
-    start(s, reals=reals, ints=ints)
-    errors = [(st, m) for st, _, m in log_capture.records if st >= 3]
-    assert len(errors) == 1 and errors[0][0] == 3
-    for w in words:
-        assert w in errors[0][1]
-    assert np.isnan(s.getReal([s.vr["P1.Fz"]])[0])  # no silent fallback
-    # ... and the first doStep is refused with fmi2Discard and the message again
-    with pytest.raises(FMICallException) as e:
-        s.doStep(0.0, H)
-    assert e.value.status == 2
-    assert words[0] in log_capture.messages(min_status=3)[-1]
-    s.freeInstance()
-
-
-def test_nan_input_is_a_step_error_with_the_time(crane_fmu, open_slave, log_capture):
-    s = open_slave(crane_fmu, log_capture)
-    vr = out_vrs(s)
-    start(s)
-    for k in range(5):
-        deck_inputs(s, OP45, k * H)
-        s.doStep(k * H, H)
-    before = s.getReal(vr)
-    s.setReal([s.vr["deck.theta_dot"]], [float("nan")])
-    with pytest.raises(FMICallException) as e:
-        s.doStep(5 * H, H)
-    assert e.value.status == 2
-    msg = log_capture.messages(min_status=3)[-1]
-    assert "t = 0.05" in msg and "deck.theta_dot" in msg
-    assert s.getReal(vr) == before  # state and outputs left at the start of the failed step
-    deck_inputs(s, OP45, 5 * H)  # the master may retry with good inputs
-    s.doStep(5 * H, H)
-    assert s.getReal(vr) != before
-    s.freeInstance()
-
-
-def test_step_from_the_wrong_time_is_refused(crane_fmu, open_slave, log_capture):
-    s = open_slave(crane_fmu, log_capture)
-    start(s)
-    s.doStep(0.0, H)
-    with pytest.raises(FMICallException):
-        s.doStep(0.5, H)
-    assert "t = 0.5 s but the FMU is at t = 0.01 s" in log_capture.messages(min_status=3)[-1]
-    s.freeInstance()
-
-
-def test_fmu_equals_in_process_stepper(crane_fmu, open_slave, log_capture):
-    """Same computation (same step, same sampled inputs): agreement to rounding."""
-    from bopcrane.params import params_from_flat
-    from bopcrane.simulate import OUTPUT_NAMES, CraneStepper
-
-    s = open_slave(crane_fmu, log_capture)
-    names = [v.name for v in s.md.modelVariables if v.causality == "output"]
-    assert names == list(OUTPUT_NAMES)
-    vr = out_vrs(s)
-    n = 300  # 3 s of operational_45: ropes, legs and the first guide contacts
-    u = np.zeros(24)
-    u[:18] = OP45.signals(0.0)
-    s.setupExperiment(startTime=0.0)
-    deck_inputs(s, OP45, 0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
-    ref = CraneStepper(params_from_flat({}), 0.0, u.copy())
-    fmu_rows, ref_rows = [s.getReal(vr)], [ref.outputs()]
-    for k in range(n):
-        t = k * H  # the grid t0 + k H, as FMPy's master uses it
-        u[:18] = OP45.signals(t)
-        deck_inputs(s, OP45, t)
-        s.doStep(t, H)
-        ref.do_step(t, H, u.copy())
-        fmu_rows.append(s.getReal(vr))
-        ref_rows.append(ref.outputs())
-    a, b = np.array(fmu_rows), np.array(ref_rows)
-    span = np.ptp(b, axis=0)
-    scale = np.where(span > 0, span, np.abs(b).max(axis=0) + 1.0)
-    # MODEL.md section 10: the same computation agrees to 1e-9 of the range or better
-    assert np.all(np.abs(a - b) <= 1e-9 * scale)
-    s.freeInstance()
 
 
 ISOLATED_RUN = r"""

@@ -125,9 +125,11 @@ def test_bad_parameter_is_an_error_with_message(deck_fmu, open_slave, log_captur
     else:
         s.setReal([s.vr[name]], [value])
     s.enterInitializationMode()
-    # PythonFMU 0.7 ignores the Python return value here (always fmi2OK unless
-    # the slave raised, which would be fmi2Fatal): the error is in the log.
-    s.exitInitializationMode()
+    # fmi2Error from exitInitializationMode: the build's status shim returns the
+    # worst status the slave logged during the call (PythonFMU alone: fmi2OK)
+    with pytest.raises(FMICallException) as e:
+        s.exitInitializationMode()
+    assert e.value.status == 3
     errors = log_capture.messages(min_status=3)
     assert len(errors) == 1
     for w in words:
@@ -135,6 +137,6 @@ def test_bad_parameter_is_an_error_with_message(deck_fmu, open_slave, log_captur
     assert np.isnan(s.getReal([s.vr["deck.z"]])[0])  # no silent fallback values
     with pytest.raises(FMICallException) as e:
         s.doStep(0.0, 0.1)
-    assert e.value.status == 2  # fmi2Discard: the strongest status PythonFMU's doStep can return
+    assert e.value.status == 3  # refused with fmi2Error and the message again
     assert words[0] in log_capture.messages(min_status=3)[-1]
     s.freeInstance()
