@@ -574,7 +574,7 @@ def run_ssp(
     stop_time: float,
     step: float,
     output_interval: float | None = None,
-    jacobi: bool = False,
+    jacobi: bool = True,
     overrides: Mapping[str, Any] | None = None,
     out_dir: str | os.PathLike | None = None,
     progress: bool = True,
@@ -598,9 +598,13 @@ def run_ssp(
     output_interval : float, optional
         Recording interval (s), a multiple of ``step``; default ``step``.
     jacobi : bool
-        Jacobi stepping (every FMU sees the others' outputs at t_k) instead of
-        Gauss-Seidel in dependency order (deck first; the crane then sees the
-        deck's outputs at t_{k+1}).
+        Jacobi stepping (default): every FMU steps [t_k, t_k+1] on the others'
+        outputs at t_k, which is what the crane's input extrapolation assumes
+        (values and derivatives at the start of the step, MODEL.md section 4),
+        and what libcosim and ecos do. ``False``: Gauss-Seidel in dependency
+        order (deck first); the crane then steps [t_k, t_k+1] on the deck's
+        outputs at t_k+1, a lead of one step H (4e-3 of the range of P1.Fz
+        at H = 0.01 s on operational_45 without impacts).
     overrides : mapping, optional
         ``{"crane.guide.backlash_x": 0.0, ...}``, applied after the parameter set.
     out_dir : path-like, optional
@@ -907,7 +911,12 @@ def add_cosim_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--stop-time", type=float, required=True, help="end time (s)")
     p.add_argument("--step", type=float, required=True, help="communication step (s)")
     p.add_argument("--output-interval", type=float, default=None, help="recording interval (s), a multiple of --step")
-    p.add_argument("--jacobi", action="store_true", help="Jacobi instead of Gauss-Seidel stepping")
+    scheme = p.add_mutually_exclusive_group()
+    scheme.add_argument("--jacobi", dest="jacobi", action="store_true", default=True,
+                        help="Jacobi stepping (the default): each FMU steps on the others' outputs at the step start")
+    scheme.add_argument("--gauss-seidel", dest="jacobi", action="store_false",
+                        help="Gauss-Seidel in dependency order (deck, then crane): the crane sees the deck one step "
+                             "ahead")
     p.add_argument("--set", dest="overrides", action="append", type=_parse_set, default=[],
                    metavar="COMPONENT.NAME=VALUE", help="override a parameter (repeatable)")
     p.add_argument("--out", type=Path, required=True, help="output directory")

@@ -181,8 +181,8 @@ def test_unknown_keyword_is_an_error(ssp_file):
 def test_jacobi_and_gauss_seidel_differ_as_expected(ssp_file):
     """At t0 the ramped deck is at rest; Jacobi steps [0, H] on those inputs, Gauss-Seidel on the deck at H."""
     kw = dict(parameter_set="operational_45", stop_time=0.01, step=0.01, progress=False)
-    jac = run_ssp(ssp_file, jacobi=True, **kw)
-    gs = run_ssp(ssp_file, **kw)
+    jac = run_ssp(ssp_file, **kw)  # Jacobi is the default
+    gs = run_ssp(ssp_file, jacobi=False, **kw)
     # Jacobi: the crane stays in its static state to the statics' residual (< 1e-3 N on 1.5e6 N)
     assert abs(jac["crane.P1.Fz"][1] - jac["crane.P1.Fz"][0]) < 1e-3
     # Gauss-Seidel: the deck has moved during [0, H]; the leg load changes by newtons
