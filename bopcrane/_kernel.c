@@ -679,21 +679,34 @@ static PyMethodDef methods[] = {
     {NULL, NULL, 0, NULL},
 };
 
+static int exec_module(PyObject *m)
+{
+    if (PyModule_AddIntConstant(m, "LAYOUT_VERSION", LAYOUT_VERSION) < 0 ||
+        PyModule_AddIntConstant(m, "NPARAM", NPARAM) < 0 || PyModule_AddIntConstant(m, "N_OUT", N_OUT) < 0)
+        return -1;
+    return 0;
+}
+
+/* multi-phase initialisation, no module state: safe in sub-interpreters and
+   in embedded interpreters (the FMU hosts) */
+static PyModuleDef_Slot slots[] = {
+    {Py_mod_exec, (void *)exec_module},
+#if PY_VERSION_HEX >= 0x030C0000
+    {Py_mod_multiple_interpreters, Py_MOD_PER_INTERPRETER_GIL_SUPPORTED},
+#endif
+#if PY_VERSION_HEX >= 0x030D0000
+    {Py_mod_gil, Py_MOD_GIL_NOT_USED},
+#endif
+    {0, NULL},
+};
+
 static struct PyModuleDef moduledef = {
     PyModuleDef_HEAD_INIT, "_kernel",
-    "Compiled right-hand side, outputs and RK4 loop of the bopcrane model (see bopcrane.kernel).", -1, methods,
-    NULL, NULL, NULL, NULL,
+    "Compiled right-hand side, outputs and RK4 loop of the bopcrane model (see bopcrane.kernel).", 0, methods,
+    slots, NULL, NULL, NULL,
 };
 
 PyMODINIT_FUNC PyInit__kernel(void)
 {
-    PyObject *m = PyModule_Create(&moduledef);
-    if (m == NULL)
-        return NULL;
-    if (PyModule_AddIntConstant(m, "LAYOUT_VERSION", LAYOUT_VERSION) < 0 ||
-        PyModule_AddIntConstant(m, "NPARAM", NPARAM) < 0 || PyModule_AddIntConstant(m, "N_OUT", N_OUT) < 0) {
-        Py_DECREF(m);
-        return NULL;
-    }
-    return m;
+    return PyModuleDef_Init(&moduledef);
 }
