@@ -17,6 +17,7 @@ Example::
 """
 from __future__ import annotations
 
+import importlib
 import warnings
 
 import numpy as np
@@ -35,7 +36,7 @@ LAYOUT_VERSION = 1
 NPARAM = 149
 
 try:
-    from . import _kernel
+    _kernel = importlib.import_module(f"{__package__}._kernel")
 except ImportError as exc:  # not built (no compiler at install time), or a foreign ABI
     _kernel = None
     IMPORT_ERROR: str | None = f"{type(exc).__name__}: {exc}"
