@@ -49,7 +49,10 @@ class _Residual:
         mF, mL = g.mass_diag[0], g.mass_diag[6]
         from .params import G
         scale = np.array([mF, mF, mF, 10 * mF, 10 * mF, 10 * mF, mL, mL, mL, 10 * mL, 10 * mL, 10 * mL]) * G
-        self.scale = np.concatenate([scale, [1.0, 1.0]]) if model.rigid else scale
+        # rigid drive: the constraint rows are -(u_x - delta) * 1e9 N/m; a scale
+        # of 1e8 N (0.1 m at 1e9 N/m) makes RESIDUAL_TOL ask |u_x - delta| < 1e-12 m,
+        # well above the 4e-16 m rounding of u_x at |s_x| ~ 4 m
+        self.scale = np.concatenate([scale, [1e8, 1e8]]) if model.rigid else scale
 
     def __call__(self, z):
         m = self.m

@@ -8,9 +8,8 @@ yaw stiffness K_d = drive.k * 2 * 4.5^2 acts in series with K_r, so
 F_flex = F_rigid K_d / (K_d + K_r): the error decays as K_r / K_d, i.e. 1/k,
 and the ratio e(k) / e(2k) = (2 K_d + K_r) / (K_d + K_r) -> 2.
 
-NOTE (bug report, statics.py): solve_equilibrium cannot converge for the
-rigid drive with any delta != 0 at its default tolerance; see
-test_rigid_statics_nonzero_delta_default_tolerance. The other tests pass
+The rigid-drive statics at the default tolerance are a regression test
+(the constraint rows were once scaled below rounding); the other tests pass
 tol=1e-6 and verify the equilibrium themselves.
 """
 from __future__ import annotations
@@ -52,14 +51,15 @@ def rigid_statics(order, u):
     return m, q, F, el
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "statics.py _Residual: constraint rows are -g*1e9 with scale 1.0, so the default tol 1e-11 asks "
-    "|u_x - delta| < 1e-20 m, below the ~4e-16 m rounding of u_x (|s_x| ~ 4 m); only delta = 0 "
-    "(g exactly 0) converges. Rigid-drive statics / simulate / CraneStepper with delta(t0) != 0 raise."))
 @pytest.mark.parametrize("d1, d4", [(D1, D4), (0.01, 0.01), (1e-3, 0.0)])
 def test_rigid_statics_nonzero_delta_default_tolerance(d1, d4):
+    # regression: the constraint rows were scaled so that the default tolerance
+    # asked |u_x - delta| < 1e-20 m, below rounding; now 1e-12 m
     m = CraneModel(load_params(drive__mode=1))
-    solve_equilibrium(m, inputs(d1, d4))   # raises StaticsError today
+    q, F = solve_equilibrium(m, inputs(d1, d4))
+    el = m.element_forces(np.concatenate([q, np.zeros(12)]), inputs(d1, d4))
+    ux = el["sF"][[0, 3], 0] - m.geom.rail[[0, 3], 0]
+    assert np.abs(ux - np.array([d1, d4])).max() < 1e-12
 
 
 @pytest.mark.parametrize("order", [1, 2])
