@@ -95,19 +95,21 @@ def rk4_interval(model: CraneModel, t0: float, x0: np.ndarray, H: float, ufun: I
 
 def adaptive(model: CraneModel, t_eval: np.ndarray, x0: np.ndarray, ufun: InputFn, *,
              rtol: float = 1e-10, atol: float | None = None, method: str = "DOP853",
-             max_step: float = 0.02):
+             max_step: float = 0.02, rhs: Callable[[float, np.ndarray], np.ndarray] | None = None):
     """Reference solution with scipy's adaptive ``solve_ivp`` at times ``t_eval``.
 
     ``atol`` defaults to 1e-12 m (positions) and 1e-10 m/s (velocities);
     ``max_step`` keeps the integrator from stepping over the onset of a
-    contact. Returns ``x`` (n, 24). Raises :class:`IntegrationError` if the
-    solver fails.
+    contact. ``rhs(t, x)`` replaces ``model.rhs(t, x, ufun(t))`` (the
+    compiled kernel's, for speed). Returns ``x`` (n, 24) and scipy's
+    result. Raises :class:`IntegrationError` if the solver fails.
     """
     from scipy.integrate import solve_ivp
 
     if atol is None:
         atol = np.concatenate([np.full(12, 1e-12), np.full(12, 1e-10)])
-    sol = solve_ivp(lambda t, x: model.rhs(t, x, ufun(t)), (t_eval[0], t_eval[-1]), x0,
+    fun = rhs if rhs is not None else (lambda t, x: model.rhs(t, x, ufun(t)))
+    sol = solve_ivp(fun, (t_eval[0], t_eval[-1]), x0,
                     method=method, t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step)
     if not sol.success:
         raise IntegrationError(f"adaptive integration failed at t = {sol.t[-1]:.6g} s: {sol.message}")

@@ -265,8 +265,9 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
     progress : bool
         Text progress bar on stderr for runs longer than a few seconds.
     kernel : ``"auto"`` (default), ``"c"`` or ``"numpy"``
-        For ``method="rk4"``: the compiled kernel (:mod:`bopcrane.kernel`,
-        same results to rounding, ~100x faster) or the numpy reference.
+        The compiled kernel (:mod:`bopcrane.kernel`, same results to
+        rounding, ~100x faster) or the numpy reference; for
+        ``method="adaptive"`` it evaluates the right-hand side.
         ``"auto"`` uses the kernel when it is built; ``"c"`` warns when it is
         not and runs numpy. With the kernel a non-finite state is caught at
         the step where it appears (numpy: at the next output time).
@@ -288,7 +289,7 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
         raise ParameterError(f"step = {h!r} s: allowed range is > 0")
     if method not in ("rk4", "adaptive"):
         raise ParameterError(f"method = {method!r}: allowed values are 'rk4', 'adaptive'")
-    use_c = _kn.resolve(kernel) and method == "rk4"
+    use_c = _kn.resolve(kernel)
     if output_interval is None:
         output_interval = h * max(1, round(0.01 / h))
     stride = _stride(output_interval, h)
@@ -309,7 +310,11 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
     try:
         if method == "adaptive":
             times = t0 + np.arange(n_out) * stride * h
-            xs, _ = adaptive(model, times, x, ufun, rtol=rtol)
+            rhs = None
+            if use_c:
+                km = _kn.KernelModel(model)
+                rhs = lambda t, xx: km.rhs(xx, ufun(t))  # noqa: E731
+            xs, _ = adaptive(model, times, x, ufun, rtol=rtol, rhs=rhs)
             for i, (t, xi) in enumerate(zip(times, xs)):
                 view[i, 0] = t
                 view[i, 1:] = outputs(model, xi, ufun(t))
