@@ -67,7 +67,7 @@ def sway_closed_form(p, axis, order):
     mL = p.load.mass
     l = p.rope.l0 + mL * G / (2 * p.rope.k)   # stretched rope length at statics
     kp = mL * G / l
-    a = p.rope.top_z - (p.rope.top_z - (p.load.z_cm + p.load.size_z / 2)) - p.load.z_cm  # 10.15
+    a = p.load.size_z / 2   # 10.15 m: the rope ends B on the top face, above the CoM
     sx, sy, sz = p.load.size_x, p.load.size_y, p.load.size_z
     if axis == "Y":
         I, extra = mL * (sy ** 2 + sz ** 2) / 12, 0.0

@@ -19,7 +19,7 @@ import math
 import numpy as np
 import pytest
 
-from bopcrane import CraneModel, load_params, static_equilibrium
+from bopcrane import OUTPUT_INFO, CraneModel, load_params, static_equilibrium
 from bopcrane.statics import solve_equilibrium
 
 G = 9.81
@@ -102,8 +102,9 @@ def test_rigid_drive_level_deck_same(level):
     """With delta = 0 the drives carry nothing, so rigid and flexible agree."""
     rig = static_equilibrium(load_params(drive__mode=1))
     for n, v in level.items():
-        # forces to 1e-3 N (Newton residual), lengths to 1e-11 m
-        assert rig[n] == pytest.approx(v, abs=1e-3 if abs(v) > 1.0 or n[0] in "Pdgr" else 1e-11), n
+        # forces / moments to 1e-3 N (Newton residual), lengths and angles to 1e-11
+        force = OUTPUT_INFO[n][0] in ("N", "N.m")
+        assert rig[n] == pytest.approx(v, abs=1e-3 if force else 1e-11), n
     assert rig["drive.F1"] == pytest.approx(0.0, abs=1e-3)
 
 
