@@ -182,6 +182,43 @@ def prepare_ssp_dir(
     return dest, system, values
 
 
+def check_parameters(system: SspSystem, values: Mapping[str, Mapping[str, Any]]) -> None:
+    """Validate the crane's and the deck's parameters before a third-party host starts.
+
+    libcosim (0.x) runs the FMUs' initialisation in a thread-pool task without
+    an exception handler: an fmi2Error from ``fmi2ExitInitializationMode``
+    (how our FMUs report a bad parameter) ends the host process with
+    ``std::terminate``. The same checks the FMUs make are made here first,
+    so the user gets the FMU's message as a Python error instead.
+
+    Raises
+    ------
+    CosimInputError
+        Naming the component, the parameter, its value and the allowed range.
+    """
+    from bopcrane.params import PARAM_INFO, params_from_flat
+    from deck_motion import DeckMotion
+
+    for cname, comp in system.components.items():
+        names = set(comp.variables)
+        given = dict(values.get(cname, {}))
+        try:
+            if set(PARAM_INFO) <= names:
+                params_from_flat({k: v for k, v in given.items() if k in PARAM_INFO})
+            elif {"sea.condition", "sea.heading"} <= names:
+                start = {k: comp.variables[k].start for k in names if k.startswith(("sea.", "deck.z0", "ramp."))}
+                start.update(given)
+                opts = dict(period=float(start.get("sea.period", 10.0)), z0=float(start.get("deck.z0", 36.0)),
+                            ramp_time=float(start.get("ramp.time", 10.0)))
+                if start.get("sea.custom") in (True, 1, "true"):
+                    DeckMotion(float(start.get("sea.heave_amplitude", 0.0)), float(start.get("sea.pitch_amplitude", 0.0)),
+                               float(start.get("sea.roll_amplitude", 0.0)), **opts)
+                else:
+                    DeckMotion.from_table(int(start["sea.condition"]), float(start["sea.heading"]), **opts)
+        except ValueError as exc:
+            raise CosimInputError(f"component {cname!r}: {exc}") from None
+
+
 @contextmanager
 def _prepared(ssp_path, parameter_set, overrides, workdir) -> Iterator[tuple[Path, SspSystem]]:
     tmp = None
@@ -189,9 +226,10 @@ def _prepared(ssp_path, parameter_set, overrides, workdir) -> Iterator[tuple[Pat
         tmp = tempfile.TemporaryDirectory(prefix="bopcrane-engine-")
         workdir = tmp.name
     try:
-        d, system, _ = prepare_ssp_dir(ssp_path, Path(workdir) / "ssp", parameter_set=parameter_set,
-                                       overrides=overrides)
+        d, system, values = prepare_ssp_dir(ssp_path, Path(workdir) / "ssp", parameter_set=parameter_set,
+                                            overrides=overrides)
         try:
+            check_parameters(system, values)
             yield d, system
         finally:
             system.close()

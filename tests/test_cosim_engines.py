@@ -204,3 +204,22 @@ def test_derived_ssp_for_third_party_hosts(ssp_file, tmp_path):
 
     schema = etree.XMLSchema(file=str(Path(fmpy.ssp.__file__).parent / "schema" / "SystemStructureDescription.xsd"))
     assert schema.validate(root), schema.error_log
+
+
+@pytest.mark.parametrize("run, overrides, words", [
+    ("libcosim", {"crane.rope.k": -1.0}, ["crane", "rope.k", "-1", "> 0"]),
+    ("ecospy", {"crane.drive.mode": 3}, ["crane", "drive.mode", "3", "0 or 1"]),
+    ("libcosim", {"deck.sea.heading": 30.0}, ["deck", "heading", "30", "0, 45, 90"]),
+])
+def test_bad_parameters_are_refused_before_the_host_starts(ssp_file, tmp_path, run, overrides, words):
+    """libcosim ends the process (std::terminate) on an fmi2Error at initialisation:
+    the runners check the parameters first and raise the FMU's message instead."""
+    from bopcrane.cosim import CosimInputError
+    from bopcrane_ssp.engines import run_ecospy, run_libcosim
+
+    fn = {"libcosim": run_libcosim, "ecospy": run_ecospy}[run]
+    with pytest.raises(CosimInputError) as exc:
+        fn(ssp_file, parameter_set="operational_45", stop_time=0.1, step=0.01, overrides=overrides,
+           workdir=tmp_path)
+    for w in words:
+        assert w in str(exc.value), (w, str(exc.value))
