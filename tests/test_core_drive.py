@@ -9,8 +9,8 @@ F_flex = F_rigid K_d / (K_d + K_r): the error decays as K_r / K_d, i.e. 1/k,
 and the ratio e(k) / e(2k) = (2 K_d + K_r) / (K_d + K_r) -> 2.
 
 The rigid-drive statics at the default tolerance are a regression test
-(the constraint rows were once scaled below rounding); the other tests pass
-tol=1e-6 and verify the equilibrium themselves.
+(the constraint rows were once scaled below rounding, found by this file);
+the equilibria are verified here independently of the solver's stopping rule.
 """
 from __future__ import annotations
 
@@ -18,7 +18,6 @@ import numpy as np
 import pytest
 
 from bopcrane import CraneModel, load_params
-from bopcrane.errors import StaticsError
 from bopcrane.integrate import rk4_step
 from bopcrane.outputs import OUTPUT_NAMES, outputs
 from bopcrane.statics import _Residual, solve_equilibrium
@@ -36,18 +35,18 @@ def inputs(d1=D1, d4=D4):
 
 def rigid_statics(order, u):
     m = CraneModel(load_params(drive__mode=1, kinematics__order=order))
-    q, F = solve_equilibrium(m, u, tol=1e-6)
-    # verify independently of the solver's stopping rule (tol=1e-6 covers
-    # the constraint rows too, so Newton may stop early): force rows to 1e-7
-    # of the weight (0.07 N on the frame, measured 1.2e-8), constraints 1e-13 m
+    q, F = solve_equilibrium(m, u)
+    # verify independently of the solver's stopping rule: force rows to 1e-10
+    # of the weight (7e-5 N on the frame; the solver stops at 1e-11),
+    # constraints to the solver's 1e-12 m
     r = _Residual(m, u)(np.concatenate([q, F]))
     mF, mL = m.geom.mass_diag[0], m.geom.mass_diag[6]
     W = np.r_[np.full(6, mF), np.full(6, mL)] * 9.81 * np.r_[1, 1, 1, 10, 10, 10, 1, 1, 1, 10, 10, 10]
-    assert np.abs(r[:12] / W).max() < 1e-7
+    assert np.abs(r[:12] / W).max() < 1e-10
     x = np.concatenate([q, np.zeros(12)])
     el = m.element_forces(x, u)
     ux = el["sF"][[0, 3], 0] - m.geom.rail[[0, 3], 0]
-    assert np.abs(ux - u[[18, 21]]).max() < 1e-13
+    assert np.abs(ux - u[[18, 21]]).max() < 1e-12
     return m, q, F, el
 
 
@@ -123,6 +122,9 @@ def test_equal_deltas_split_is_determinate():
         # 1e-3 N: Newton residual; the translation is 0.01 m exactly
         np.testing.assert_allclose(el["leg"][[0, 3], 0], 0.0, atol=1e-3)
         assert q[0] == pytest.approx(0.01, abs=1e-12)
+    m, q, F, _ = rigid_statics(2, inputs(0.01, 0.01))
+    np.testing.assert_allclose(F, 0.0, atol=1e-3)   # rigid: the multipliers vanish too
+    assert q[0] == pytest.approx(0.01, abs=1e-12)
 
 
 def test_rigid_dynamics_keeps_the_constraint():
