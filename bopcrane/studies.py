@@ -130,20 +130,32 @@ def first_impact(res: np.ndarray) -> float:
     return float(res["time"][np.argmax(contact)]) if contact.any() else float("inf")
 
 
-def compare_runs(a: np.ndarray, b: np.ndarray, names=COMPARE_NAMES, *, until: float = float("inf")) -> dict:
+#: forces below this (N) over a whole run are zero by symmetry: rounding noise
+ZERO_BY_SYMMETRY = 1.0
+
+
+def compare_runs(a: np.ndarray, b: np.ndarray, names=COMPARE_NAMES, *, until: float = float("inf"),
+                 window_range: bool = False) -> dict:
     """Point-by-point difference of two runs on the same time grid, up to ``until``.
 
-    Returns ``{name: max |a - b| / range(a)}`` over ``time < until``
-    (the whole run if ``until`` is infinite); the range is that of ``a``
-    over the whole run.
+    Returns ``{name: max |a - b| / range(a)}`` over ``time < until`` (the
+    whole run if ``until`` is infinite); the range is that of ``a`` over the
+    whole run, or over the compared window with ``window_range``. A force
+    whose magnitude in ``a`` stays below :data:`ZERO_BY_SYMMETRY` (zero by
+    symmetry, e.g. ``guide.Fy_sum`` at heading 0, or no contact yet) is
+    reported as ``None`` (its "range" is rounding noise).
     """
     if a.size != b.size or np.max(np.abs(a["time"] - b["time"])) > 1e-9:
         raise ValueError("runs are not on the same time grid")
     mask = a["time"] < until
     out = {}
     for n in names:
-        rng = float(np.ptp(a[n]))
-        d = float(np.max(np.abs(a[n][mask] - b[n][mask]))) if mask.any() else 0.0
+        x, y = a[n][mask], b[n][mask]
+        if not mask.any() or (not n.endswith("elongation") and np.abs(x).max() < ZERO_BY_SYMMETRY):
+            out[n] = None
+            continue
+        rng = float(np.ptp(x)) if window_range else float(np.ptp(a[n]))
+        d = float(np.max(np.abs(x - y)))
         out[n] = d / rng if rng > 0 else (0.0 if d == 0 else float("inf"))
     return out
 
@@ -152,3 +164,49 @@ def extremes(res: np.ndarray, names=COMPARE_NAMES, *, after: float = 0.0) -> dic
     """``{name: (min, max, std)}`` over ``time >= after``."""
     m = res["time"] >= after
     return {n: (float(res[n][m].min()), float(res[n][m].max()), float(res[n][m].std())) for n in names}
+
+
+#: the tight integrators whose spread is the tolerance of statistical comparisons
+TIGHT_RUNS = (("adaptive rtol 1e-10", dict(method="adaptive", rtol=1e-10)),
+              ("adaptive rtol 1e-11", dict(method="adaptive", rtol=1e-11)),
+              ("rk4 h 2.5e-4", dict(step=2.5e-4, output_interval=0.01)),
+              ("rk4 h 1.25e-4", dict(step=1.25e-4, output_interval=0.01)))
+
+
+def robust_statistics(x: np.ndarray) -> dict[str, float]:
+    """``min``, ``p1`` (1st percentile), ``mean``, ``std``, ``p99``, ``max`` of a series."""
+    p1, p99 = np.percentile(x, [1.0, 99.0])
+    return {"min": float(x.min()), "p1": float(p1), "mean": float(x.mean()), "std": float(x.std()),
+            "p99": float(p99), "max": float(x.max())}
+
+
+def statistics_check(params: CraneParams, deck, duration: float, name: str = "P1.Fz", *,
+                     candidate: dict | None = None) -> dict:
+    """Compare a run with the tight integrators by statistics after the first impact.
+
+    With guide backlash the motion is vibro-impact and chaotic (MODEL.md
+    section 10): runs that differ by rounding part after the first impacts,
+    so they are compared by statistics of ``name`` over ``t >= first impact``.
+    The tolerance of each statistic is the spread (max - min) that the
+    :data:`TIGHT_RUNS` show among themselves.
+
+    Returns ``{"first_impact": t, "stats": {stat: {"candidate", "tight" (list),
+    "mid", "spread", "error"}}, "range": range of the candidate run}`` with
+    ``error = |candidate - mid|`` and ``mid`` the middle of the tight values.
+    """
+    candidate = {} if candidate is None else candidate
+    cand = simulate(params, deck, duration, **candidate)
+    tight = [simulate(params, deck, duration, **kw) for _, kw in TIGHT_RUNS]
+    ti = min(first_impact(r) for r in [cand, *tight])
+    if not np.isfinite(ti):
+        raise ValueError("no guide impact in the run: compare point by point instead")
+    sel = lambda r: r[name][r["time"] >= ti]  # noqa: E731
+    sc = robust_statistics(sel(cand))
+    st = [robust_statistics(sel(r)) for r in tight]
+    out = {}
+    for k in sc:
+        vals = [s[k] for s in st]
+        mid = 0.5 * (max(vals) + min(vals))
+        out[k] = {"candidate": sc[k], "tight": vals, "mid": mid, "spread": max(vals) - min(vals),
+                  "error": abs(sc[k] - mid)}
+    return {"first_impact": ti, "stats": out, "range": float(np.ptp(cand[name]))}

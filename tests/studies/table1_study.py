@@ -15,7 +15,7 @@ import time
 from deck_motion import DeckMotion
 
 from bopcrane import load_params, simulate
-from bopcrane.studies import COMPARE_NAMES, compare_runs, extremes, first_impact
+from bopcrane.studies import COMPARE_NAMES, compare_runs, extremes, first_impact, statistics_check
 
 
 def main():
@@ -44,23 +44,24 @@ def main():
             print(f"{'output':<18}{'min':>14}{'max':>14}")
             for n in COMPARE_NAMES:
                 print(f"{n:<18}{ex[n][0]:>14.6g}{ex[n][1]:>14.6g}")
+            fmt = lambda err: ", ".join(f"{n} {'zero by symmetry' if e is None else f'{e:.2e}'}"  # noqa: E731
+                                        for n, e in err.items())
             if backlash == 0.0:
-                err = compare_runs(ad, rk)
                 print("rk4 vs adaptive, point by point over the whole run (share of range): "
-                      + ", ".join(f"{n} {e:.2e}" for n, e in err.items()))
+                      + fmt(compare_runs(ad, rk)))
             else:
-                err = compare_runs(ad, rk, until=ti)
-                print(f"rk4 vs adaptive, point by point before the first impact (t < {ti:.2f} s): "
-                      + ", ".join(f"{n} {e:.2e}" for n, e in err.items()))
-                ad2 = simulate(p, deck, args.duration, method="adaptive", rtol=1e-11)
-                e_rk, e_ad, e_ad2 = extremes(rk, after=ti), extremes(ad, after=ti), extremes(ad2, after=ti)
-                print(f"after the first impact: extremes of P1.Fz (min / max / std, N)")
-                for lab, e in (("rk4", e_rk), ("adaptive 1e-10", e_ad), ("adaptive 1e-11", e_ad2)):
-                    print(f"  {lab:<16}{e['P1.Fz'][0]:>14.1f}{e['P1.Fz'][1]:>14.1f}{e['P1.Fz'][2]:>12.1f}")
-                d_rk = max(abs(e_rk["P1.Fz"][i] - e_ad["P1.Fz"][i]) for i in range(2))
-                d_tight = max(abs(e_ad2["P1.Fz"][i] - e_ad["P1.Fz"][i]) for i in range(2))
-                print(f"  |extreme difference| rk4-adaptive {d_rk:.1f} N, two tight integrators {d_tight:.1f} N")
-
+                print(f"rk4 vs adaptive, point by point before the first impact (t < {ti:.2f} s), share of "
+                      f"the window's range: " + fmt(compare_runs(ad, rk, until=ti, window_range=True)))
+                print("                                                     share of the run's range: "
+                      + fmt(compare_runs(ad, rk, until=ti)))
+                r = statistics_check(p, deck, args.duration, "P1.Fz")
+                print(f"after the first impact: statistics of P1.Fz, rk4 h = 1e-3 vs the tight integrators "
+                      f"(adaptive 1e-10, 1e-11, rk4 2.5e-4, 1.25e-4); range {r['range']:.0f} N")
+                for k, v in r["stats"].items():
+                    ok = "within" if v["error"] <= v["spread"] else "OUTSIDE"
+                    print(f"  {k:<5} rk4 {v['candidate']:12.0f} tight {[round(x) for x in v['tight']]} "
+                          f"|error| {v['error']:7.0f} N = {v['error'] / r['range']:.1%} of range, "
+                          f"spread {v['spread']:7.0f} N ({ok})")
 
 if __name__ == "__main__":
     main()
