@@ -10,6 +10,7 @@ import math
 import os
 import sys
 import time as _time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -23,7 +24,7 @@ from .outputs import N_OUT, OUTPUT_INFO, OUTPUT_NAMES, outputs
 from .params import CraneParams, load_params
 from .statics import solve_equilibrium, static_inputs
 
-__all__ = ["CraneStepper", "simulate", "quasi_static", "static_equilibrium", "INPUT_NAMES",
+__all__ = ["CraneStepper", "simulate", "RunSummary", "quasi_static", "static_equilibrium", "INPUT_NAMES",
            "OUTPUT_NAMES", "OUTPUT_INFO", "INPUT_INFO", "write_csv", "results_dtype"]
 
 _IN_UNITS = {"x": "m", "y": "m", "z": "m", "psi": "rad", "theta": "rad", "phi": "rad"}
@@ -239,10 +240,77 @@ def _stride(output_interval: float, h: float) -> int:
     return k
 
 
+@dataclass(frozen=True)
+class RunSummary:
+    """What :func:`simulate` returns with ``keep=False`` (the rows went to the CSV only).
+
+    Attributes
+    ----------
+    rows : int
+        Number of result rows computed (and written), the one at ``t0`` included.
+    t_start, t_end : float
+        Time of the first and the last row, s.
+    csv_path : Path or None
+        The CSV holding every row.
+    minimum, maximum, last : dict
+        ``{output name: value}`` over all rows (NaN if any row had NaN), and
+        the values of the last row.
+    """
+
+    rows: int
+    t_start: float
+    t_end: float
+    csv_path: Path | None
+    minimum: dict
+    maximum: dict
+    last: dict
+
+
+class _Sink:
+    """Where result rows go: the kept array (``keep``), the CSV and the running extremes.
+
+    ``add(block)`` takes (m, 1 + N_OUT) rows ``[time, outputs]``; with
+    ``keep=False`` nothing of them is kept but the extremes and the last
+    row, so memory does not grow with the duration.
+    """
+
+    def __init__(self, n_rows: int, keep: bool, writer):
+        self.res = np.zeros(n_rows, dtype=results_dtype()) if keep else None
+        self.view = self.res.view(float).reshape(n_rows, N_OUT + 1) if keep else None
+        self.writer = writer
+        self.i = 0
+        self.lo = np.full(N_OUT + 1, np.inf)
+        self.hi = np.full(N_OUT + 1, -np.inf)
+        self.last = np.full(N_OUT + 1, np.nan)
+        self.first_time = math.nan
+
+    def add(self, block: np.ndarray) -> None:
+        m = block.shape[0]
+        if m == 0:
+            return
+        if self.view is not None:
+            self.view[self.i:self.i + m] = block
+        if self.writer is not None:
+            self.writer.rows(block)
+        if self.i == 0:
+            self.first_time = float(block[0, 0])
+        np.minimum(self.lo, block.min(axis=0), out=self.lo)
+        np.maximum(self.hi, block.max(axis=0), out=self.hi)
+        self.last = block[-1].copy()
+        self.i += m
+
+    def summary(self, csv_path) -> RunSummary:
+        names = ("time",) + tuple(OUTPUT_NAMES)
+        as_dict = lambda a: {n: float(v) for n, v in zip(names[1:], a[1:])}  # noqa: E731
+        return RunSummary(self.i, self.first_time, float(self.last[0]),
+                          None if csv_path is None else Path(csv_path),
+                          as_dict(self.lo), as_dict(self.hi), as_dict(self.last))
+
+
 def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0.0,
              drive: InputFn | None = None, output_interval: float | None = None, method: str = "rk4",
              step: float | None = None, rtol: float = 1e-10, csv_path: str | Path | None = None,
-             progress: bool = False, kernel: str = "auto") -> np.ndarray:
+             progress: bool = False, kernel: str = "auto", keep: bool = True) -> np.ndarray | RunSummary:
     """Simulate the crane with exact deck inputs.
 
     Parameters
@@ -271,10 +339,17 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
         ``"auto"`` uses the kernel when it is built; ``"c"`` warns when it is
         not and runs numpy. With the kernel a non-finite state is caught at
         the step where it appears (numpy: at the next output time).
+    keep : bool
+        ``True`` (default): return every row. ``False``: streaming, for long
+        runs: rows go to ``csv_path`` as they are computed (chunks of
+        1000 steps) and are not kept, so memory does not grow with
+        ``duration``; a :class:`RunSummary` is returned. The rows and the
+        CSV are the same either way.
 
     Returns
     -------
-    numpy structured array with fields ``time`` and :data:`OUTPUT_NAMES`.
+    numpy structured array with fields ``time`` and :data:`OUTPUT_NAMES`,
+    or a :class:`RunSummary` with ``keep=False``.
 
     Raises
     ------
@@ -303,10 +378,10 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
     q, _ = solve_equilibrium(model, static_inputs(u0), t=t0)
     x = np.concatenate([q, np.zeros(12)])
 
-    res = np.zeros(n_out, dtype=results_dtype())
-    view = res.view(float).reshape(n_out, N_OUT + 1)
     writer = _CsvStream(csv_path) if csv_path is not None else None
+    sink = _Sink(n_out, keep, writer)
     bar = _Progress(duration, progress)
+    row = np.empty((1, N_OUT + 1))
     try:
         if method == "adaptive":
             times = t0 + np.arange(n_out) * stride * h
@@ -315,30 +390,25 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
                 km = _kn.KernelModel(model)
                 rhs = lambda t, xx: km.rhs(xx, ufun(t))  # noqa: E731
             xs, _ = adaptive(model, times, x, ufun, rtol=rtol, rhs=rhs)
-            for i, (t, xi) in enumerate(zip(times, xs)):
-                view[i, 0] = t
-                view[i, 1:] = outputs(model, xi, ufun(t))
-                if writer:
-                    writer.row(view[i])
+            for t, xi in zip(times, xs):
+                row[0, 0] = t
+                row[0, 1:] = outputs(model, xi, ufun(t))
+                sink.add(row)
         else:
-            view[0, 0] = t0
-            view[0, 1:] = outputs(model, x, u0)
-            if writer:
-                writer.row(view[0])
-            i = 0
+            row[0, 0] = t0
+            row[0, 1:] = outputs(model, x, u0)
+            sink.add(row)
             if use_c:
-                _simulate_kernel(model, deck, drive, t0, h, n_steps, stride, x, view, writer, bar)
+                _simulate_kernel(model, deck, drive, t0, h, n_steps, stride, x, sink, bar)
             for k in range(0 if use_c else n_steps):
                 t = t0 + k * h
                 x = rk4_step(model, t, x, h, ufun)
                 if (k + 1) % stride == 0:
                     t1 = t0 + (k + 1) * h
                     check_state(model, t1, x)
-                    i += 1
-                    view[i, 0] = t1
-                    view[i, 1:] = outputs(model, x, ufun(t1))
-                    if writer:
-                        writer.row(view[i])
+                    row[0, 0] = t1
+                    row[0, 1:] = outputs(model, x, ufun(t1))
+                    sink.add(row)
                     bar.update(t1 - t0)
     except BaseException:
         bar.close()
@@ -348,19 +418,19 @@ def simulate(params: CraneParams | None, deck, duration: float, *, t0: float = 0
     bar.close()
     if writer:
         writer.commit()
-    return res
+    return sink.res if keep else sink.summary(csv_path)
 
 
-def _simulate_kernel(model, deck, drive, t0, h, n_steps, stride, x, view, writer, bar,
+def _simulate_kernel(model, deck, drive, t0, h, n_steps, stride, x, sink, bar,
                      chunk_steps: int = 1000) -> None:
     """The RK4 loop of :func:`simulate` on the compiled kernel, in chunks of
     about ``chunk_steps`` steps (a multiple of ``stride``): the inputs of a
     chunk on its half-step grid, computed vectorised, then one C call; the
-    outputs streamed into ``view[1:]`` (and the CSV) chunk by chunk."""
+    outputs passed to ``sink`` (kept array, CSV) chunk by chunk."""
     km = _kn.KernelModel(model)
     nc = stride * max(1, chunk_steps // stride)
     k0 = 0
-    i = 1
+    buf = np.empty((nc // stride, N_OUT + 1))
     while k0 < n_steps:
         n = min(nc, n_steps - k0)
         times = np.empty(2 * n + 1)
@@ -369,7 +439,7 @@ def _simulate_kernel(model, deck, drive, t0, h, n_steps, stride, x, view, writer
         times[1::2] = tk[:-1] + 0.5 * h
         U = _kn.deck_grid(deck, drive, times)
         n_rec = n // stride
-        rows = view[i:i + n_rec]
+        rows = buf[:n_rec]
         try:
             x, out = km.run(x, U, n, h, stride, t0=t0 + k0 * h)
         except IntegrationError as err:
@@ -377,16 +447,11 @@ def _simulate_kernel(model, deck, drive, t0, h, n_steps, stride, x, view, writer
             rows = rows[:done]
             rows[:, 0] = t0 + (k0 + stride * np.arange(1, done + 1)) * h
             rows[:, 1:] = err.partial
-            if writer:
-                for r in rows:
-                    writer.row(r)
+            sink.add(rows)
             raise
         rows[:, 0] = t0 + (k0 + stride * np.arange(1, n_rec + 1)) * h
         rows[:, 1:] = out
-        if writer:
-            for r in rows:
-                writer.row(r)
-        i += n_rec
+        sink.add(rows)
         k0 += n
         bar.update(k0 * h)
 
@@ -405,9 +470,10 @@ def quasi_static(params: CraneParams | None, deck, times: Sequence[float], *,
     res = np.zeros(times.size, dtype=results_dtype())
     view = res.view(float).reshape(times.size, N_OUT + 1)
     q = None
+    cache: dict = {}
     for i, t in enumerate(times):
         u = ufun(t)
-        q, _ = solve_equilibrium(model, u, q0=q, t=t)
+        q, _ = solve_equilibrium(model, u, q0=q, t=t, cache=cache)
         view[i, 0] = t
         view[i, 1:] = outputs(model, np.concatenate([q, np.zeros(12)]), u)
     return res
@@ -423,8 +489,14 @@ class _CsvStream:
         self.fh = open(self.tmp, "w", newline="")
         self.fh.write(",".join(("time",) + OUTPUT_NAMES) + "\n")
 
+    _FMT = ",".join(["%.12g"] * (N_OUT + 1)) + "\n"  # the same text as f"{v:.12g}", faster
+
     def row(self, values: np.ndarray) -> None:
-        self.fh.write(",".join(f"{v:.12g}" for v in values) + "\n")
+        self.fh.write(self._FMT % tuple(values.tolist()))
+
+    def rows(self, block: np.ndarray) -> None:
+        fmt = self._FMT
+        self.fh.write("".join(fmt % tuple(r) for r in block.tolist()))
 
     def commit(self) -> None:
         self.fh.flush()
