@@ -216,8 +216,14 @@ class CraneModel:
         return D
 
     # -- forces -----------------------------------------------------------
-    def element_forces(self, x: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+    def element_forces(self, x: np.ndarray, u: np.ndarray, active: dict | None = None) -> dict[str, np.ndarray]:
         """Element forces in {D} axes at state ``x`` (24,) and inputs ``u`` (24,).
+
+        ``active`` freezes the contact states (the ``"active"`` dict this
+        function returns: legs in rail contact / on the antilift, ropes
+        taut, guides pressed): the forces are then the linear laws of those
+        states, without the ``[.]+`` clipping. That is the tangent of the
+        current piece of the piecewise-linear laws, for Newton's Jacobian.
 
         Returns a dict with ``leg`` (4, 3) force of the deck on the frame at
         each leg (Fx of legs 1 and 4 is the flexible drive force, 0 for the
@@ -236,9 +242,13 @@ class CraneModel:
         uL = sF[:4] - g.rail
         vLg = vF[:4]
         uz, vz = uL[:, 2], vLg[:, 2]
-        Fz = np.where(uz < 0.0, np.maximum(-p.leg.k_z * uz - p.leg.c_z * vz, 0.0), 0.0)
         lift = uz - p.antilift.gap
-        Fz = np.where(lift > 0.0, -np.maximum(p.antilift.k * lift + p.antilift.c * vz, 0.0), Fz)
+        if active is None:
+            Fz = np.where(uz < 0.0, np.maximum(-p.leg.k_z * uz - p.leg.c_z * vz, 0.0), 0.0)
+            Fz = np.where(lift > 0.0, -np.maximum(p.antilift.k * lift + p.antilift.c * vz, 0.0), Fz)
+        else:
+            Fz = np.where(active["rail"], -p.leg.k_z * uz - p.leg.c_z * vz, 0.0)
+            Fz = np.where(active["antilift"], -(p.antilift.k * lift + p.antilift.c * vz), Fz)
         Fy = -p.leg.k_y * uL[:, 1] - p.leg.c_y * vLg[:, 1]
         Fx = np.zeros(4)
         if not self.rigid:
@@ -252,7 +262,10 @@ class CraneModel:
         ln = np.sqrt(np.einsum("ij,ij->i", d, d))
         e = d / ln[:, None]
         ldot = np.einsum("ij,ij->i", e, dd)
-        T = np.where(ln > p.rope.l0, np.maximum(p.rope.k * (ln - p.rope.l0) + p.rope.c * ldot, 0.0), 0.0)
+        if active is None:
+            T = np.where(ln > p.rope.l0, np.maximum(p.rope.k * (ln - p.rope.l0) + p.rope.c * ldot, 0.0), 0.0)
+        else:
+            T = np.where(active["rope"], p.rope.k * (ln - p.rope.l0) + p.rope.c * ldot, 0.0)
         Frope = T[:, None] * e  # on the load at B; -Frope on the frame at A
 
         # guides: u = s_L - s_F, one-sided with backlash, per side
@@ -262,20 +275,26 @@ class CraneModel:
         sy = np.repeat(SY, 2)
         pen_x = sx * ug[:, 0] - p.guide.backlash_x
         pen_y = sy * ug[:, 1] - p.guide.backlash_y
-        Gx = np.where(pen_x > 0.0, -sx * np.maximum(p.guide.k * pen_x + p.guide.c * sx * vg[:, 0], 0.0), 0.0)
-        Gy = np.where(pen_y > 0.0, -sy * np.maximum(p.guide.k * pen_y + p.guide.c * sy * vg[:, 1], 0.0), 0.0)
+        if active is None:
+            Gx = np.where(pen_x > 0.0, -sx * np.maximum(p.guide.k * pen_x + p.guide.c * sx * vg[:, 0], 0.0), 0.0)
+            Gy = np.where(pen_y > 0.0, -sy * np.maximum(p.guide.k * pen_y + p.guide.c * sy * vg[:, 1], 0.0), 0.0)
+        else:
+            Gx = np.where(active["guide_x"], -sx * (p.guide.k * pen_x + p.guide.c * sx * vg[:, 0]), 0.0)
+            Gy = np.where(active["guide_y"], -sy * (p.guide.k * pen_y + p.guide.c * sy * vg[:, 1]), 0.0)
         guide = np.column_stack([Gx, Gy, np.zeros(8)])
 
         FF = np.vstack([leg, -Frope, -guide])
         FL = np.vstack([Frope, guide])
+        state = {"rail": uz < 0.0, "antilift": lift > 0.0, "rope": ln > p.rope.l0,
+                 "guide_x": pen_x > 0.0, "guide_y": pen_y > 0.0}
         return {"leg": leg, "rope_T": T, "rope_l": ln, "rope_dir": e, "guide": guide,
-                "sF": sF, "sL": sL, "FF": FF, "FL": FL}
+                "sF": sF, "sL": sL, "FF": FF, "FL": FL, "active": state}
 
-    def _f_and_forces(self, x, u):
-        """``f(t, q, q_dot)`` (12,) and the element forces."""
+    def _f_and_forces(self, x, u, active=None):
+        """``f(t, q, q_dot)`` (12,) and the element forces (contact states frozen by ``active``)."""
         g = self.geom
         q, qd = x[:12], x[12:]
-        el = self.element_forces(x, u)
+        el = self.element_forces(x, u, active)
         gd, om, W2, _ = deck_terms(u)
         Om = skew(om)
         f = np.empty(12)
@@ -324,7 +343,12 @@ class CraneModel:
         qdd, _, _ = self.accelerations(x, u)
         return np.concatenate([x[12:], qdd])
 
-    def f_static(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``f(t, q, 0)`` (12,): the residual of eq. (8) for inputs ``u``."""
+    def f_static(self, q: np.ndarray, u: np.ndarray, active: dict | None = None) -> np.ndarray:
+        """``f(t, q, 0)`` (12,): the residual of eq. (8) for inputs ``u``
+        (contact states frozen by ``active``, see :meth:`element_forces`)."""
         x = np.concatenate([q, np.zeros(12)])
-        return self._f_and_forces(x, u)[0]
+        return self._f_and_forces(x, u, active)[0]
+
+    def contact_state(self, q: np.ndarray, u: np.ndarray) -> dict:
+        """The contact states at ``q`` with ``q_dot = 0`` (see :meth:`element_forces`)."""
+        return self.element_forces(np.concatenate([q, np.zeros(12)]), u)["active"]

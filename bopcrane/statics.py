@@ -24,11 +24,13 @@ from .errors import StaticsError
 from .model import CraneModel
 
 #: scaled residual below which Newton stops: forces / (body weight),
-#: moments / (body weight x 10 m). 1e-11 of the weight is ~5e-5 N on the
-#: load, a thousand times above the rounding of k u with k = 1e9 N/m at
-#: coordinates of 20 m (2e-6 N), so it is reachable and far below any output
-#: of interest.
-RESIDUAL_TOL = 1e-11
+#: moments / (body weight x 10 m). The rounding floor is set by the stiffest
+#: elements: k u with k = 1e9 N/m at coordinates of ~20 m rounds to ~2e-6 N
+#: per leg, ~1e-5 N on the frame, i.e. 1.4e-11 of the frame's 7.3e5 N
+#: weight. 1e-10 (7e-5 N on the frame, 5e-4 N on the load) stays a few times
+#: above that floor, so it is always reachable, and far below any output of
+#: interest. (1e-11 was reached on a level deck but not always on a moving one.)
+RESIDUAL_TOL = 1e-10
 MAX_ITER = 200
 
 
@@ -54,10 +56,10 @@ class _Residual:
         # well above the 4e-16 m rounding of u_x at |s_x| ~ 4 m
         self.scale = np.concatenate([scale, [1e8, 1e8]]) if model.rigid else scale
 
-    def __call__(self, z):
+    def __call__(self, z, active=None):
         m = self.m
         q = z[:12]
-        f = m.f_static(q, self.u)
+        f = m.f_static(q, self.u, active)
         if not m.rigid:
             return f
         F = z[12:]
@@ -70,7 +72,12 @@ class _Residual:
         return np.concatenate([f + D.T @ F, -g * 1e9])
 
     def jacobian(self, z, r0):
+        """Tangent ``K = -df/dz`` by central differences with the contact
+        states of ``z`` frozen: the exact Jacobian of the current piece of the
+        piecewise-linear force laws (semi-smooth Newton), also when ``z`` sits
+        within a difference step of a contact onset (a grazing guide)."""
         n = z.size
+        active = self.m.contact_state(z[:12], self.u)
         J = np.empty((n, n))
         for j in range(n):
             h = 1e-7 * max(1.0, abs(z[j])) if j < 12 else 1.0
@@ -78,11 +85,15 @@ class _Residual:
             zp[j] += h
             zm = z.copy()
             zm[j] -= h
-            J[:, j] = (self(zp) - self(zm)) / (2 * h)
-        return -J  # K = -df/dz
+            J[:, j] = (self(zp, active) - self(zm, active)) / (2 * h)
+        return -J
 
     def norm(self, r):
         return float(np.max(np.abs(r / self.scale)))
+
+
+def _same_state(a: dict, b: dict) -> bool:
+    return all(np.array_equal(a[k], b[k]) for k in a)
 
 
 def initial_guess(model: CraneModel) -> np.ndarray:
@@ -100,7 +111,8 @@ def initial_guess(model: CraneModel) -> np.ndarray:
 
 
 def solve_equilibrium(model: CraneModel, u: np.ndarray, *, q0: np.ndarray | None = None,
-                      t: float = 0.0, tol: float = RESIDUAL_TOL) -> tuple[np.ndarray, np.ndarray]:
+                      t: float = 0.0, tol: float = RESIDUAL_TOL,
+                      cache: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Solve ``f(q, u) = 0`` for ``q`` (12,) with ``q_dot = 0``.
 
     Parameters
@@ -110,6 +122,11 @@ def solve_equilibrium(model: CraneModel, u: np.ndarray, *, q0: np.ndarray | None
     q0 : (12,) initial guess; :func:`initial_guess` if omitted.
     t : float
         Time, s, only for the error message.
+    cache : dict, optional
+        Keeps the last tangent between calls (a sequence of nearby problems,
+        e.g. quasi-statics along a run): it is reused while the contact states
+        are those it was computed for and it still reduces the residual at
+        least tenfold per step (modified Newton), otherwise recomputed.
 
     Returns
     -------
@@ -136,7 +153,14 @@ def solve_equilibrium(model: CraneModel, u: np.ndarray, *, q0: np.ndarray | None
             break
         if nr < tol:
             return z[:12], (z[12:] if model.rigid else np.zeros(2))
-        K = res.jacobian(z, r)
+        fresh = True
+        if cache is not None and "K" in cache and _same_state(cache["active"], model.contact_state(z[:12], res.u)) \
+                and cache.get("good", False):
+            K, fresh = cache["K"], False
+        else:
+            K = res.jacobian(z, r)
+            if cache is not None:
+                cache.update(K=K, active=model.contact_state(z[:12], res.u), good=True)
         kscale = np.max(np.abs(np.diag(K))[:12] / model.geom.mass_diag)
         accepted = False
         for _try in range(40):
@@ -148,13 +172,16 @@ def solve_equilibrium(model: CraneModel, u: np.ndarray, *, q0: np.ndarray | None
                 zn = z + dz
                 rn = res(zn)
                 nrn = res.norm(rn)
+                if not fresh and not nrn < 0.1 * nr:
+                    cache["good"] = False  # the old tangent is too far off: recompute it
+                    break
                 if nrn < nr:
                     z, r, nr = zn, rn, nrn
                     accepted = True
                     mu = 0.0 if mu <= 1e-12 * kscale else mu / 10.0
                     break
             mu = max(mu * 10.0, 1e-12 * kscale)
-        if not accepted:
+        if not accepted and fresh:
             break
     raise StaticsError(
         f"static equilibrium did not converge at t = {t:g} s: scaled residual {nr:.3e} > {tol:.0e}")

@@ -286,3 +286,31 @@ def test_pitched_deck_linear_pendulum(order):
     # the drives hold the whole crane along X: P1.Fx + P4.Fx = -(m_F + m_L) g sin(theta)
     assert el["leg"][[0, 3], 0].sum() == pytest.approx(-W * math.sin(th), abs=2e-3)
     assert el["leg"][[1, 2], 0].tolist() == [0.0, 0.0]
+
+
+def test_quasi_statics_through_grazing_guide_contact():
+    """Regression: on operational_45 the quasi-static load touches a guide at
+    about 5.7 s with 5e-7 m of penetration; a Jacobian by differences across
+    that contact onset made Newton stall. The tangent is now that of the
+    frozen contact states (semi-smooth Newton): every point converges, and the
+    solution at 5.7 s is an equilibrium with the guide lightly in contact."""
+    from deck_motion import DeckMotion
+
+    from bopcrane import quasi_static
+    from bopcrane.statics import RESIDUAL_TOL, _Residual
+
+    p = load_params()
+    deck = DeckMotion.from_table("operational", 45)
+    qs = quasi_static(p, deck, np.arange(0.0, 8.0 + 1e-9, 0.1))
+    i = int(np.argmin(np.abs(qs["time"] - 5.7)))
+    guides = [n for n in qs.dtype.names if n.startswith("guide") and ".lower." in n]
+    touching = [n for n in guides if qs[n][i] != 0.0]
+    assert touching, "the case no longer grazes a guide at 5.7 s: choose another time"
+    # a light contact: tens of newtons against a 5.4e6 N load
+    assert max(abs(qs[n][i]) for n in touching) < 1e3
+    m = CraneModel(p)
+    u = np.zeros(24)
+    u[:18] = deck.signals(5.7)
+    q = np.array([qs[f"{b}.{c}"][i] for b in ("frame", "load") for c in ("x", "y", "z", "psi", "theta", "phi")])
+    res = _Residual(m, u)
+    assert res.norm(res(q)) < RESIDUAL_TOL
