@@ -2,6 +2,8 @@
 running from its own resources.  Error statuses: ``test_fmu_errors.py``;
 FMU vs in-process runs: ``test_fmu_accuracy.py``."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from fmpy import read_model_description
@@ -207,9 +209,18 @@ def test_fmu_runs_from_its_own_resources(crane_fmu, tmp_path):
     import sys
     import sysconfig
 
-    site = sysconfig.get_paths()["purelib"]
+    # a site-packages view without the project: every entry but ours (works for an
+    # editable install, whose finder lives in a .pth that -S skips, and for a
+    # regular one, whose packages sit in site-packages itself)
+    ours = ("bopcrane", "deck_motion", "__editable__")
+    site = tmp_path / "site"
+    site.mkdir()
+    real = Path(sysconfig.get_paths()["purelib"])
+    for entry in real.iterdir():
+        if not entry.name.startswith(ours):
+            (site / entry.name).symlink_to(entry)
     run = subprocess.run(
-        [sys.executable, "-S", "-c", ISOLATED_RUN, str(crane_fmu), site],
+        [sys.executable, "-S", "-c", ISOLATED_RUN, str(crane_fmu), str(site)],
         cwd=tmp_path, capture_output=True, text=True, timeout=120,
     )
     assert run.returncode == 0, run.stderr[-2000:]
