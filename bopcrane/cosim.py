@@ -57,7 +57,9 @@ __all__ = [
     "CosimInputError",
     "MAIN_OUTPUTS",
     "SspSystem",
+    "DEFAULT_SSD",
     "load_ssp",
+    "read_ssd_member",
     "resolve_parameters",
     "run_ssp",
     "read_results_csv",
@@ -74,6 +76,9 @@ MAIN_OUTPUTS = (
     "crane.guide.Fx_sum", "crane.guide.Fy_sum",
     "crane.drive.F1", "crane.drive.F4",
 )
+
+#: The SSD an SSP 1.0 archive is run from unless another one is named (``ssd=`` / ``--ssd``).
+DEFAULT_SSD = "SystemStructure.ssd"
 
 _STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _SSD_NS = {
@@ -166,6 +171,12 @@ class SspSystem:
     base_step: float | None
     workdir: Path
     _tmp: Any = field(default=None, repr=False)
+    ssd: str = DEFAULT_SSD  # the SSD member of the archive this system was read from
+    system_connectors: dict[str, str] = field(default_factory=dict)  # system connector name -> kind
+
+    def system_input_targets(self, name: str) -> list[tuple[str, str]]:
+        """The ``(component, connector)`` pairs a system input connector ``name`` feeds."""
+        return [(e, ec) for s, sc, e, ec in self.system_connections if s is None and sc == name and e is not None]
 
     @property
     def parameter_sets(self) -> list[str]:
@@ -208,11 +219,50 @@ def _md_variables(md) -> dict[str, Variable]:
     return out
 
 
-def _default_experiment(ssp_path: Path) -> tuple[float, float | None, float | None]:
+def read_ssd_member(ssp_path: str | os.PathLike, member: str = DEFAULT_SSD, *, validate: bool = True):
+    """FMPy's ``read_ssd`` for any SSD at the root of an SSP archive.
+
+    ``fmpy.ssp.ssd.read_ssd`` always opens ``SystemStructure.ssd``; SSP 1.0
+    allows further SSDs in an archive (``SystemStructure.ssd`` is the default).
+    This does what ``read_ssd`` does on ``member``, with FMPy's own functions:
+    ``validate_tree`` against the SSP 1.0 XSD, ``handle_system`` (which reads
+    and, with ``validate``, validates each bound ``.ssv``), ``add_tree_info``.
+
+    Raises
+    ------
+    CosimInputError
+        ``member`` is not in the archive.
+    Exception
+        FMPy's schema errors (a bare ``Exception`` with the schema log).
+    """
+    from fmpy.ssp import ssd as fssd
     from lxml import etree
 
     with zipfile.ZipFile(ssp_path) as zf:
-        root = etree.fromstring(zf.read("SystemStructure.ssd"))
+        if member not in zf.namelist():
+            ssds = sorted(n for n in zf.namelist() if "/" not in n and n.endswith(".ssd"))
+            raise CosimInputError(f"ssd: {ssp_path} has no {member!r}; its SSDs are {ssds}" + _near(member, ssds))
+        root = etree.parse(zf.open(member)).getroot()
+    if validate:
+        fssd.validate_tree(root, "SystemStructureDescription.xsd")
+    out = fssd.SystemStructureDescription()
+    out.version, out.name = root.get("version"), root.get("name")
+    for u in root.findall("ssd:Units/ssc:Unit", namespaces=fssd.ns):
+        attr = dict(u.attrib)
+        attr.update(u.find("ssc:BaseUnit", namespaces=fssd.ns).attrib)
+        out.units.append(fssd.Unit(**attr))
+    # handle_system reads the bound .ssv files with read_ssv(validate=True) (FMPy's default)
+    out.system = fssd.handle_system(root.find("ssd:System", namespaces=fssd.ns), filename=str(ssp_path))
+    fssd.add_tree_info(out.system)
+    out.system.parent = None
+    return out
+
+
+def _default_experiment(ssp_path: Path, member: str = DEFAULT_SSD) -> tuple[float, float | None, float | None]:
+    from lxml import etree
+
+    with zipfile.ZipFile(ssp_path) as zf:
+        root = etree.fromstring(zf.read(member))
     de = root.find("ssd:DefaultExperiment", _SSD_NS)
     if de is None:
         return 0.0, None, None
@@ -223,13 +273,22 @@ def _default_experiment(ssp_path: Path) -> tuple[float, float | None, float | No
     return t0, (float(stop) if stop is not None else None), base
 
 
-def load_ssp(ssp_path: str | os.PathLike, *, workdir: str | os.PathLike | None = None) -> SspSystem:
+def load_ssp(ssp_path: str | os.PathLike, *, ssd: str = DEFAULT_SSD,
+             workdir: str | os.PathLike | None = None) -> SspSystem:
     """Read, validate and extract an SSP archive.
 
     Parameters
     ----------
     ssp_path : path-like
         The ``.ssp`` file.
+    ssd : str
+        Which SSD at the archive root to read: ``"SystemStructure.ssd"`` (the
+        default SSD of SSP 1.0) or another one, e.g. ``"SystemStructureIO.ssd"``
+        (BOPCrane.ssp: the same system with system-level inputs and outputs).
+        Connections to system connectors do not change the run: system
+        outputs are not recorded separately, and a system input keeps the
+        start value of the input it feeds (settable through ``overrides``
+        by the system connector's name, see :func:`resolve_parameters`).
     workdir : path-like, optional
         Where to extract the FMUs; a temporary directory (removed by
         :meth:`SspSystem.close`) if omitted.
@@ -237,20 +296,25 @@ def load_ssp(ssp_path: str | os.PathLike, *, workdir: str | os.PathLike | None =
     Raises
     ------
     CosimInputError
-        Missing file, not a zip, or SSD/SSV failing the SSP 1.0 schema.
+        Missing file, not a zip, no such SSD, or SSD/SSV failing the SSP 1.0 schema.
     """
     from fmpy import read_model_description
-    from fmpy.ssp.ssd import Component as SsdComponent, read_ssd
+    from fmpy.ssp.ssd import Component as SsdComponent
 
     ssp_path = Path(ssp_path)
     if not ssp_path.is_file():
         raise CosimInputError(f"ssp_path: no such file: {ssp_path}")
     if not zipfile.is_zipfile(ssp_path):
         raise CosimInputError(f"ssp_path: {ssp_path} is not an SSP archive (zip)")
+    if not isinstance(ssd, str):
+        raise CosimInputError(f"ssd: expected the name of an SSD in the archive, got {ssd!r}")
+    ssd_name = ssd
     try:
-        ssd = read_ssd(str(ssp_path), validate=True)
+        ssd = read_ssd_member(ssp_path, ssd_name, validate=True)
+    except CosimInputError:
+        raise
     except Exception as exc:  # fmpy raises bare Exception for schema errors
-        raise CosimInputError(f"{ssp_path}: invalid SSD: {exc}") from exc
+        raise CosimInputError(f"{ssp_path}: invalid SSD {ssd_name}: {exc}") from exc
 
     tmp = None
     if workdir is None:
@@ -290,12 +354,23 @@ def load_ssp(ssp_path: str | os.PathLike, *, workdir: str | os.PathLike | None =
                         f"{ssp_path}: connection {s}.{sc} -> {e}.{ec}: FMU of {el!r} has no variable {var!r}"
                         + _near(var, components[el].variables)
                     )
-        t0, stop, base = _default_experiment(ssp_path)
+        sys_connectors = {c.name: c.kind for c in ssd.system.connectors}
+        for s, sc, e, ec in sys_conns:
+            for el, var in ((s, sc), (e, ec)):
+                if el is None:
+                    if var not in sys_connectors:
+                        raise CosimInputError(f"{ssp_path}: {ssd_name}: connection {s}.{sc} -> {e}.{ec}: "
+                                              f"no system connector {var!r}")
+                elif el not in components or var not in components[el].variables:
+                    raise CosimInputError(f"{ssp_path}: {ssd_name}: connection {s}.{sc} -> {e}.{ec}: "
+                                          f"no variable {var!r} in element {el!r}")
+        t0, stop, base = _default_experiment(ssp_path, ssd_name)
     except BaseException:
         if tmp is not None:
             tmp.cleanup()
         raise
-    return SspSystem(ssp_path, components, conns, sys_conns, t0, stop, base, workdir, tmp)
+    return SspSystem(ssp_path, components, conns, sys_conns, t0, stop, base, workdir, tmp, ssd_name,
+                     sys_connectors)
 
 
 def _near(name: str, candidates: Iterable[str]) -> str:
@@ -347,7 +422,11 @@ def resolve_parameters(
     parameter_set : str or None
         Name of the parameter set; ``None`` = the first binding of each component.
     overrides : mapping, optional
-        ``{"component.variable": value}``, applied after the parameter set.
+        ``{"component.variable": value}``, applied after the parameter set. A
+        key that is the name of a system input connector (the system read
+        from ``SystemStructureIO.ssd``: ``"drive.delta1"``) sets the input(s)
+        that connector feeds (``crane.drive.delta1``); component names come
+        first when a key could be either.
 
     Returns
     -------
@@ -390,21 +469,29 @@ def resolve_parameters(
                     continue
                 values[cname][p.name] = _convert(var, p.value, f"parameter set {ps.name!r}, {cname}.{p.name}")
     all_names = [f"{c}.{v}" for c, comp in system.components.items() for v in comp.variables]
+    sys_inputs = [n for n, kind in system.system_connectors.items() if kind in ("input", "inout")]
     for key, value in overrides.items():
         cname, _, vname = str(key).partition(".")
         comp = system.components.get(cname)
-        var = comp.variables.get(vname) if comp is not None else None
-        if var is None:
-            raise CosimInputError(
-                f"overrides: unknown variable {key!r} (expected 'component.variable', components {list(system.components)})"
-                + _near(str(key), all_names)
-            )
-        if var.causality not in ("parameter", "input") or var.variability == "constant":
-            raise CosimInputError(
-                f"overrides: {key!r} has causality {var.causality!r}, variability {var.variability!r}; "
-                "only parameters and inputs can be set"
-            )
-        values[cname][vname] = _convert(var, value, f"overrides[{key!r}]")
+        if comp is None and key in sys_inputs:
+            targets = system.system_input_targets(key)
+        else:
+            targets = [(cname, vname)]
+        for cname, vname in targets:
+            comp = system.components.get(cname)
+            var = comp.variables.get(vname) if comp is not None else None
+            if var is None:
+                raise CosimInputError(
+                    f"overrides: unknown variable {key!r} (expected 'component.variable', components "
+                    f"{list(system.components)}" + (f", or a system input {sys_inputs}" if sys_inputs else "") + ")"
+                    + _near(str(key), all_names + sys_inputs)
+                )
+            if var.causality not in ("parameter", "input") or var.variability == "constant":
+                raise CosimInputError(
+                    f"overrides: {key!r} has causality {var.causality!r}, variability {var.variability!r}; "
+                    "only parameters and inputs can be set"
+                )
+            values[cname][vname] = _convert(var, value, f"overrides[{key!r}]")
     return values
 
 
@@ -580,6 +667,7 @@ def run_ssp(
     progress: bool = True,
     time_grid: str = "multiply",
     plot: bool = True,
+    ssd: str = DEFAULT_SSD,
 ) -> np.ndarray:
     """Run the SSP with a fixed communication step and return the recorded outputs.
 
@@ -587,6 +675,11 @@ def run_ssp(
     ----------
     ssp_path : path-like
         The ``.ssp`` archive.
+    ssd : str
+        The SSD in the archive to run (see :func:`load_ssp`); BOPCrane.ssp has
+        ``"SystemStructure.ssd"`` (default) and ``"SystemStructureIO.ssd"``
+        (with system I/O: same results; ``overrides={"drive.delta1": ...}``
+        sets a system input).
     parameter_set : str, optional
         Name of the parameter set (e.g. ``"operational_45"``); ``None`` applies
         the first binding of each component.
@@ -647,7 +740,7 @@ def run_ssp(
     except (TypeError, ValueError):
         raise CosimInputError(f"stop_time: expected a number, got {stop_time!r}") from None
 
-    system = load_ssp(ssp_path)
+    system = load_ssp(ssp_path, ssd=ssd)
     try:
         t0 = system.start_time
         n_steps = _steps("stop_time - start_time", stop_time - t0, step)
@@ -907,7 +1000,12 @@ def add_cosim_parser(subparsers) -> argparse.ArgumentParser:
                     "writes results.csv and results.png to --out.",
     )
     p.add_argument("ssp", type=Path, help="the .ssp archive")
-    p.add_argument("--parameter-set", default=None, help="parameter set, e.g. operational_45 (default: first binding)")
+    p.add_argument("--parameter-set", default=None,
+                   help="parameter set, e.g. operational_45 (default: each component's first binding; "
+                        "operational_45 in BOPCrane.ssp)")
+    p.add_argument("--ssd", default=DEFAULT_SSD, metavar="NAME",
+                   help=f"SSD in the archive to run (default {DEFAULT_SSD}; BOPCrane.ssp also has "
+                        "SystemStructureIO.ssd, whose system inputs --set can name, e.g. drive.delta1=0.1)")
     p.add_argument("--stop-time", type=float, required=True, help="end time (s)")
     p.add_argument("--step", type=float, required=True, help="communication step (s)")
     p.add_argument("--output-interval", type=float, default=None, help="recording interval (s), a multiple of --step")
@@ -918,7 +1016,9 @@ def add_cosim_parser(subparsers) -> argparse.ArgumentParser:
                         help="Gauss-Seidel in dependency order (deck, then crane): the crane sees the deck one step "
                              "ahead")
     p.add_argument("--set", dest="overrides", action="append", type=_parse_set, default=[],
-                   metavar="COMPONENT.NAME=VALUE", help="override a parameter (repeatable)")
+                   metavar="COMPONENT.NAME=VALUE",
+                   help="override a parameter or an input (repeatable); with an SSD that has system inputs, "
+                        "also SYSTEM_INPUT=VALUE")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_cosim)
@@ -938,6 +1038,7 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             overrides=dict(args.overrides),
             out_dir=args.out,
             progress=not args.no_progress,
+            ssd=args.ssd,
         )
     except CosimInputError as exc:
         print(f"bopcrane cosim: error: {exc}", file=sys.stderr)

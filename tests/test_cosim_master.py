@@ -104,8 +104,10 @@ def test_parameter_set_sets_the_heave_amplitude(ssp_file, name):
 
 
 def test_no_parameter_set_applies_each_components_first_binding(ssp_file):
-    # like libcosim's default: the first binding of the deck is operational_0
-    assert _deck_z_at_quarter_period(ssp_file, None) == pytest.approx(36.0 + A3_OPERATIONAL_0, abs=1e-12)
+    # like libcosim's default: the first binding of the deck is operational_45 (the default case)
+    assert _deck_z_at_quarter_period(ssp_file, None) == pytest.approx(36.0 + A3_45["operational_45"], abs=1e-12)
+    # a set further down the list is found by name
+    assert _deck_z_at_quarter_period(ssp_file, "operational_0") == pytest.approx(36.0 + A3_OPERATIONAL_0, abs=1e-12)
 
 
 def test_override_wins_over_parameter_set(ssp_file):
@@ -127,6 +129,56 @@ def test_resolve_parameters_order_and_types(ssp_file):
     assert vals["deck"] == {"sea.condition": 1, "sea.heading": 90.0}
     assert type(vals["deck"]["sea.condition"]) is int
     assert vals["crane"] == {"drive.mode": 1, "guide.backlash_x": 0.0}
+
+
+# --------------------------------------------------------------------------- the SSD in the archive
+
+
+def test_io_ssd_runs_like_the_default(ssp_file, base_run):
+    """SystemStructureIO.ssd is the same system plus system I/O: the same results, bit for bit."""
+    res, _ = base_run
+    io = run_ssp(ssp_file, ssd="SystemStructureIO.ssd", parameter_set="operational_45", stop_time=1.0, step=0.01,
+                 progress=False)
+    assert io.dtype == res.dtype
+    for name in res.dtype.names:
+        np.testing.assert_array_equal(io[name], res[name])
+    with load_ssp(ssp_file, ssd="SystemStructureIO.ssd") as system:
+        assert system.ssd == "SystemStructureIO.ssd"
+        assert len(system.connections) == 18 and len(system.system_connections) == 6 + 26
+        assert system.system_connectors["drive.delta1"] == "input"
+        assert system.system_connectors["crane.P1.Fz".split(".", 1)[1]] == "output"
+    with load_ssp(ssp_file) as system:
+        assert system.ssd == "SystemStructure.ssd" and system.system_connections == [] == list(system.system_connectors)
+
+
+def test_io_ssd_system_input_is_settable_by_its_name(ssp_file):
+    kw = dict(parameter_set="operational_45", stop_time=0.2, step=0.01, progress=False)
+    by_system = run_ssp(ssp_file, ssd="SystemStructureIO.ssd", overrides={"drive.delta1": 0.01}, **kw)
+    by_component = run_ssp(ssp_file, overrides={"crane.drive.delta1": 0.01}, **kw)
+    plain = run_ssp(ssp_file, **kw)
+    np.testing.assert_array_equal(by_system["crane.P1.Fx"], by_component["crane.P1.Fx"])
+    assert abs(by_system["crane.P1.Fx"][0] - plain["crane.P1.Fx"][0]) > 1e3  # 1 cm of drive 1 loads the leg
+    with pytest.raises(CosimInputError, match=r"unknown variable 'drive.delta1'.*'crane.drive.delta1'"):
+        run_ssp(ssp_file, overrides={"drive.delta1": 0.01}, **kw)  # the default SSD has no system inputs
+
+
+def test_unknown_ssd_is_a_clear_error(ssp_file):
+    with pytest.raises(CosimInputError, match=r"has no 'SystemStructureI0.ssd'.*did you mean 'SystemStructureIO.ssd'"):
+        _run(ssp_file, ssd="SystemStructureI0.ssd")
+
+
+def test_cli_ssd_option(ssp_file, tmp_path, capsys):
+    from bopcrane.cli import main
+
+    args = ["cosim", str(ssp_file), "--parameter-set", "operational_45", "--stop-time", "0.2", "--step", "0.01",
+            "--no-progress"]
+    assert main(args + ["--ssd", "SystemStructureIO.ssd", "--set", "drive.delta4=0.02", "--out", str(tmp_path / "io")]) == 0
+    assert main(args + ["--set", "crane.drive.delta4=0.02", "--out", str(tmp_path / "default")]) == 0
+    a, b = read_results_csv(tmp_path / "io" / "results.csv"), read_results_csv(tmp_path / "default" / "results.csv")
+    np.testing.assert_array_equal(a["crane.P4.Fx"], b["crane.P4.Fx"])
+    capsys.readouterr()
+    assert main(args + ["--ssd", "Other.ssd", "--out", str(tmp_path / "x")]) == 2
+    assert "has no 'Other.ssd'" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- bad input
