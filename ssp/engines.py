@@ -3,27 +3,53 @@
 Each runner returns the structured-array layout of :func:`bopcrane.cosim.run_ssp`:
 ``time`` then ``component.variable`` for every Real/Integer/Boolean output of
 every component (or the ``variables`` asked for), one row per communication
-point from t0 (after initialisation) to ``stop_time``.
+point from t0 (after initialisation) to ``stop_time``. Pass ``info={}`` to
+learn what the host was given: ``info["loaded"]`` (the path the host opened),
+``info["derived"]`` (True only if that is a modified copy, see below),
+``info["parameter_set"]`` (the set the host applied itself) and
+``info["set_by_api"]`` (values set through the host's own API, after the set).
 
-What the hosts need, and how this module provides it
-----------------------------------------------------
-*System connectors.* Both hosts reject connections to the system's own
-connectors (``startElement``/``endElement`` absent; libcosim: ``No such node
-(<xmlattr>.startElement)``, ecos: ``No element named: ``). The runners work on
-a derived copy of the archive (:func:`prepare_ssp_dir`, an extracted
-directory, which both hosts accept in place of the zip) without those
-connections; the crane's drive inputs then keep their start values (0), as
-in our master.
+The archive, unchanged
+----------------------
+``SystemStructure.ssd`` (the default SSD, the only one the hosts read) has no
+system-level connectors: both hosts reject a Connection without
+``startElement``/``endElement`` (libcosim: ``No such node
+(<xmlattr>.startElement)``, ecos: ``No element named: ``); the variant with
+system I/O is ``SystemStructureIO.ssd`` (``ssp/pack.py``). Both hosts accept
+the ``.ssp`` zip itself.
 
-*Parameter sets.* libcosimpy 0.0.6 has no parameter-set argument: libcosim
-applies the *first* ``ParameterBinding`` of each component
-(``parameter_sets.at("")``). ecos applies the set named in
-``init(parameter_set=...)`` / ``--parameterSet`` and nothing otherwise. The
-derived copy therefore replaces every component's bindings by one SSV,
-``resources/engine_<component>.ssv``, named :data:`RESOLVED_SET`, holding the
-values :func:`bopcrane.cosim.resolve_parameters` computes (the chosen set,
-then the overrides): the first and only binding for libcosim, and selected by
-name in ecos. Both hosts then apply it with their own SSV readers.
+*libcosim* (:func:`run_libcosim`): ``CosimExecution.from_ssp_file(<.ssp>)``.
+libcosimpy 0.0.6 cannot name a parameter set: libcosim applies the *first*
+``ParameterBinding`` of each component, which in BOPCrane.ssp is
+``operational_45``. Another set, and overrides, are applied with libcosim's
+``cosim_execution_set_{real,integer,boolean,string}_initial_value``
+(``CosimExecution.real_initial_value`` ...), the very call libcosim's SSP
+loader makes for the values of the bound set; they come later and win. Only
+the values that differ from what the first binding gives are set. The
+archive is never copied or modified.
+
+*ecos* (:func:`run_ecospy`): ``EcosSimulation(ssp_path=<.ssp>)``,
+``init(parameter_set=<name>)`` (ecos applies the named set itself, in
+initialisation mode; ``parameter_set=None`` means each component's first
+binding, as in our master, so ecos is given that name). Overrides go through
+``set_real`` / ``set_integer`` / ``set_bool`` before ``init``: ecos caches them
+and applies them during ``init`` after the parameter set, before
+``exitInitializationMode``.
+
+*ecos executable* (:func:`run_ecos_cli`): ``ecos simulate --path <.ssp>
+--parameterSet <name>`` on the unchanged archive. The executable has no way to
+set a value before initialisation (``--parameterSet`` takes one name;
+``--scenarioConfig`` actions run from the first step on, after
+``exitInitializationMode``, too late for parameters such as
+``guide.backlash_x`` that the crane uses in its statics at t0). So with
+overrides (or, in general, a ``None`` set whose first bindings differ in name)
+and only then, it runs on a *derived copy* (:func:`prepare_ssp_dir`): the
+archive extracted, each component's bindings replaced by one SSV named
+:data:`RESOLVED_SET` holding the values :func:`bopcrane.cosim.resolve_parameters`
+computes, selected with ``--parameterSet``. ``info["derived"]`` says so.
+
+*Parameter checks.* Every runner calls :func:`check_parameters` first:
+libcosim ends the process on an FMU's initialisation error.
 
 *Stepping.* Both hosts step Jacobi: every FMU steps from the same t_k with
 the inputs of t_k, then the outputs are exchanged. Compare them with
@@ -62,9 +88,11 @@ from typing import Any, Iterator, Mapping, Sequence
 import numpy as np
 
 from bopcrane.cosim import (
+    DEFAULT_SSD,
     CosimInputError,
     SspSystem,
     _column_names,
+    _convert,
     _steps,
     _to_structured,
     load_ssp,
@@ -129,12 +157,13 @@ def prepare_ssp_dir(
     parameter_set: str | None = None,
     overrides: Mapping[str, Any] | None = None,
 ) -> tuple[Path, SspSystem, dict[str, dict[str, Any]]]:
-    """Extract ``ssp_path`` to ``dest`` as a directory the third-party hosts load.
+    """Extract ``ssp_path`` to ``dest`` as a *derived* directory with the resolved parameters as one set.
 
-    The copy differs from the archive in two ways (see the module docstring):
-    connections to system connectors are removed, and each component's
-    parameter bindings are replaced by one SSV named :data:`RESOLVED_SET` with
-    the resolved parameter values.
+    Only for a host that cannot apply overrides itself (the ``ecos``
+    executable, see the module docstring). The copy differs from the archive
+    in one way: each component's parameter bindings are replaced by one SSV,
+    ``resources/engine_<component>.ssv``, named :data:`RESOLVED_SET`, with the
+    values ``resolve_parameters(system, parameter_set, overrides)``.
 
     Returns
     -------
@@ -151,12 +180,9 @@ def prepare_ssp_dir(
         dest.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(ssp_path) as zf:
             zf.extractall(dest)
-        ssd_file = dest / "SystemStructure.ssd"
+        ssd_file = dest / DEFAULT_SSD
         tree = etree.parse(str(ssd_file))
         root = tree.getroot()
-        for conn in root.findall(".//ssd:Connections/ssd:Connection", _NS):
-            if conn.get("startElement") is None or conn.get("endElement") is None:
-                conn.getparent().remove(conn)
         for comp_el in root.findall("ssd:System/ssd:Elements/ssd:Component", _NS):
             name = comp_el.get("name")
             for pb in comp_el.findall("ssd:ParameterBindings", _NS):
@@ -220,22 +246,60 @@ def check_parameters(system: SspSystem, values: Mapping[str, Mapping[str, Any]])
 
 
 @contextmanager
-def _prepared(ssp_path, parameter_set, overrides, workdir) -> Iterator[tuple[Path, SspSystem]]:
-    tmp = None
-    if workdir is None:
-        tmp = tempfile.TemporaryDirectory(prefix="bopcrane-engine-")
-        workdir = tmp.name
+def _resolved(ssp_path, parameter_set, overrides) -> Iterator[tuple[SspSystem, dict[str, dict[str, Any]]]]:
+    """The parsed (unchanged) archive and the checked values our master would set."""
+    system = load_ssp(ssp_path)
     try:
-        d, system, values = prepare_ssp_dir(ssp_path, Path(workdir) / "ssp", parameter_set=parameter_set,
-                                            overrides=overrides)
-        try:
-            check_parameters(system, values)
-            yield d, system
-        finally:
-            system.close()
+        values = resolve_parameters(system, parameter_set, overrides)
+        check_parameters(system, values)
+        yield system, values
     finally:
-        if tmp is not None:
-            tmp.cleanup()
+        system.close()
+
+
+def _host_set_name(system: SspSystem, parameter_set: str | None) -> str | None:
+    """The set name a host that selects by name is given: ``parameter_set``, or for ``None`` the common
+    name of every component's first binding (our master's meaning of ``None``); ``None`` if they differ
+    or nothing is bound."""
+    if parameter_set is not None:
+        return parameter_set
+    firsts = {comp.bindings[0].name for comp in system.components.values() if comp.bindings}
+    return firsts.pop() if len(firsts) == 1 else None
+
+
+def _beyond(system: SspSystem, values: Mapping[str, Mapping[str, Any]], applied_set: str | None,
+            first_binding: bool = False) -> dict[str, dict[str, Any]]:
+    """What must still be set after the host applied ``applied_set`` (or each component's first binding).
+
+    Values equal to what the host's set gives are dropped; a variable the host's set gives but ``values``
+    lacks is set back to its FMU start value.
+    """
+    if first_binding:
+        host = resolve_parameters(system, None)
+    elif applied_set is not None:
+        host = {c: {} for c in system.components}
+        for cname, comp in system.components.items():
+            if any(ps.name == applied_set for ps in comp.bindings):
+                host[cname] = resolve_parameters(system, applied_set)[cname]
+    else:
+        host = {c: {} for c in system.components}
+    out: dict[str, dict[str, Any]] = {}
+    for cname in system.components:
+        want, got = dict(values.get(cname, {})), host.get(cname, {})
+        for k in got:
+            var = system.components[cname].variables[k]
+            if k not in want and var.start is not None:
+                want[k] = _convert(var, var.start, f"{cname}.{k} start value")
+        diff = {k: v for k, v in want.items() if k not in got or got[k] != v or type(got[k]) is not type(v)}
+        if diff:
+            out[cname] = diff
+    return out
+
+
+def _var_kind(system: SspSystem, comp: str, name: str) -> tuple[str, int]:
+    var = system.components[comp].variables[name]
+    kind = "Integer" if var.type == "Enumeration" else var.type
+    return kind, var.vr
 
 
 def _columns(system: SspSystem, variables: Sequence[str] | None) -> list[str]:
@@ -265,15 +329,19 @@ def run_libcosim(
     step: float,
     overrides: Mapping[str, Any] | None = None,
     variables: Sequence[str] | None = None,
-    workdir: str | os.PathLike | None = None,
     log_level: str = "WARNING",
+    info: dict | None = None,
 ) -> np.ndarray:
-    """Run the SSP in libcosim (libcosimpy) with a fixed step; same layout as ``run_ssp``.
+    """Run the SSP, unchanged, in libcosim (libcosimpy) with a fixed step; same layout as ``run_ssp``.
 
-    Calls ``CosimExecution.from_ssp_file(<derived dir>, step_size=round(step * 1e9))``
-    (nanoseconds), records with a time-series observer (which also holds the
-    sample of step 0, after initialisation) and ``ex.step(n)``. The ``time``
-    column is libcosim's own time point (ns) / 1e9.
+    ``CosimExecution.from_ssp_file(<.ssp>, step_size=round(step * 1e9))``
+    (nanoseconds): libcosim applies the first binding of each component
+    (``operational_45`` in BOPCrane.ssp). A different ``parameter_set`` and the
+    ``overrides`` are set with libcosim's initial-value calls, the same call
+    its SSP loader makes for the bound set (see the module docstring). Records
+    with a time-series observer (which also holds the sample of step 0, after
+    initialisation) and ``ex.step(n)``. The ``time`` column is libcosim's own
+    time point (ns) / 1e9.
     """
     import ctypes
 
@@ -284,16 +352,29 @@ def run_libcosim(
     from libcosimpy._internal import get_last_error_message, libcosimc
 
     log_output_level(getattr(CosimLogLevel, log_level))
-    with _prepared(ssp_path, parameter_set, overrides, workdir) as (d, system):
+    with _resolved(ssp_path, parameter_set, overrides) as (system, values):
         n = _n_steps(system, stop_time, step)
         cols = _columns(system, variables)
         step_ns = round(step * 1e9)
         if abs(step_ns * 1e-9 - step) > 1e-12 * step:
             raise CosimInputError(f"step: {step!r} s is not a whole number of nanoseconds (libcosim's time unit)")
+        extra = _beyond(system, values, None, first_binding=True)
+        firsts = {c: comp.bindings[0].name for c, comp in system.components.items() if comp.bindings}
+        if info is not None:
+            info.update(host="libcosim", loaded=str(ssp_path), derived=False, parameter_set=firsts,
+                        set_by_api=extra)
         try:
-            ex = CosimExecution.from_ssp_file(str(d), step_size=step_ns)
+            ex = CosimExecution.from_ssp_file(str(ssp_path), step_size=step_ns)
         except AssertionError:
             raise EngineError(f"libcosim could not load {ssp_path}: {get_last_error_message()}") from None
+        for comp, vals in extra.items():
+            idx = ex.slave_index_from_instance_name(comp)
+            for name, value in vals.items():
+                kind, vr = _var_kind(system, comp, name)
+                setter = {"Real": ex.real_initial_value, "Integer": ex.integer_initial_value,
+                          "Boolean": ex.boolean_initial_value, "String": ex.string_initial_value}[kind]
+                if not setter(idx, vr, value):
+                    raise EngineError(f"libcosim: cannot set {comp}.{name} = {value!r}: {get_last_error_message()}")
         obs = CosimObserver.create_time_series()
         ex.add_observer(obs)
         refs: list[tuple[int, int]] = []
@@ -339,31 +420,46 @@ def run_ecospy(
     step: float,
     overrides: Mapping[str, Any] | None = None,
     variables: Sequence[str] | None = None,
-    workdir: str | os.PathLike | None = None,
+    info: dict | None = None,
 ) -> np.ndarray:
-    """Run the SSP in ecos through ``ecospy``; same layout as ``run_ssp``.
+    """Run the SSP, unchanged, in ecos through ``ecospy``; same layout as ``run_ssp``.
 
-    ``EcosSimulation(step_size=step, ssp_path=<derived dir>)``,
-    ``init(start_time=t0, parameter_set=RESOLVED_SET)``, then ``step()`` n times,
-    reading every column with ``get_real("component::variable")`` after
-    ``init`` and after each step. The ``time`` column is ecos' own
-    (accumulated) time.
+    ``EcosSimulation(step_size=step, ssp_path=<.ssp>)``, the overrides with
+    ``set_real`` / ``set_integer`` / ``set_bool("component::variable", v)``
+    (cached by ecos, applied in ``init`` after the set), then
+    ``init(start_time=t0, parameter_set=<name>)`` (``None``: the name of each
+    component's first binding, ``operational_45`` in BOPCrane.ssp) and
+    ``step()`` n times, reading every column with ``get_real`` after ``init``
+    and after each step. The ``time`` column is ecos' own (accumulated) time.
     """
     _preload_tbb()
     from ecospy.EcosSimulation import EcosSimulation
     from ecospy.lib import EcosLib
 
     EcosLib.set_log_level("warn")
-    with _prepared(ssp_path, parameter_set, overrides, workdir) as (d, system):
+    with _resolved(ssp_path, parameter_set, overrides) as (system, values):
         n = _n_steps(system, stop_time, step)
         cols = _columns(system, variables)
         ids = [c.replace(".", "::", 1) for c in cols]
+        set_name = _host_set_name(system, parameter_set)
+        extra = _beyond(system, values, set_name)
+        if info is not None:
+            info.update(host="ecospy", loaded=str(ssp_path), derived=False, parameter_set=set_name,
+                        set_by_api=extra)
         try:
-            sim = EcosSimulation(step_size=float(step), ssp_path=str(d))
+            sim = EcosSimulation(step_size=float(step), ssp_path=str(ssp_path))
         except Exception as exc:
             raise EngineError(f"ecos could not load {ssp_path}: {exc}") from None
         try:
-            set_name = RESOLVED_SET if any(_has_binding(system, d)) else None
+            for comp, vals in extra.items():
+                for name, value in vals.items():
+                    kind, _ = _var_kind(system, comp, name)
+                    setter = {"Real": sim.set_real, "Integer": sim.set_integer, "Boolean": sim.set_bool,
+                              "String": sim.set_string}[kind]
+                    try:
+                        setter(f"{comp}::{name}", value)
+                    except Exception as exc:
+                        raise EngineError(f"ecos: cannot set {comp}.{name} = {value!r}: {exc}") from None
             if not sim.init(start_time=system.start_time, parameter_set=set_name):
                 raise EngineError(f"ecos init failed: {EcosLib.get_last_error()}")
             rows = np.empty((n + 1, len(cols) + 1))
@@ -398,11 +494,6 @@ def _preload_tbb() -> None:
         if lib.is_file():
             ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
             return
-
-
-def _has_binding(system: SspSystem, d: Path):
-    for name in system.components:
-        yield (d / f"resources/engine_{name}.ssv").exists()
 
 
 # --------------------------------------------------------------------------- ecos (command line)
@@ -531,15 +622,24 @@ def run_ecos_cli(
     variables: Sequence[str] | None = None,
     workdir: str | os.PathLike | None = None,
     timeout: float | None = 1800.0,
+    info: dict | None = None,
 ) -> np.ndarray:
     """Run the SSP with the ``ecos`` executable (C++ host) and read its CSV.
 
     Command (cwd = ``<workdir>/run``, environment :func:`ecos_cli_env`)::
 
-        ecos simulate --path <derived dir> --stepSize H --stopTime (T + H/2)
-             [--startTime t0] --parameterSet bopcrane_resolved --noParallel -l warn
+        ecos simulate --path <.ssp> --stepSize H --stopTime (T + H/2)
+             [--startTime t0] --parameterSet <name> --noParallel -l warn
 
-    The CSV ``<workdir>/run/ssp.csv`` has 6 decimals (see :func:`read_ecos_csv`):
+    ``<.ssp>`` is the archive unchanged and ``<name>`` the parameter set
+    (``None``: the name of each component's first binding, ``operational_45``
+    in BOPCrane.ssp). With ``overrides`` the executable cannot set them (no
+    option sets a value before initialisation, see the module docstring), so
+    then, and only then, ``--path`` is the derived copy of
+    :func:`prepare_ssp_dir` (``<workdir>/ssp``) and ``<name>`` is
+    :data:`RESOLVED_SET`; ``info["derived"]`` is True.
+
+    The CSV ``<workdir>/run/*.csv`` has 6 decimals (see :func:`read_ecos_csv`):
     for forces in N that is 1e-6 N, far below 1e-9 of their range.
     ecos steps while ``t + H <= stopTime`` with ``t`` accumulated, so the
     command asks for ``T + H/2``; it needs at least 10 steps (its progress
@@ -551,28 +651,35 @@ def run_ecos_cli(
         workdir = tmp.name
     workdir = Path(workdir)
     try:
-        d, system, values = prepare_ssp_dir(ssp_path, workdir / "ssp", parameter_set=parameter_set,
-                                            overrides=overrides)
-        try:
+        with _resolved(ssp_path, parameter_set, overrides) as (system, values):
             n = _n_steps(system, stop_time, step)
             cols = _columns(system, variables)
             t0 = system.start_time
-        finally:
-            system.close()
+            set_name = _host_set_name(system, parameter_set)
+            derive = bool(_beyond(system, values, set_name))
         if n < 10:
             # ecos' progress callback computes i % (numSteps / 10): integer division by zero below 10 steps
             raise CosimInputError(f"run_ecos_cli: ecos needs at least 10 steps (SIGFPE otherwise), got {n}")
+        if derive:
+            path, system, values = prepare_ssp_dir(ssp_path, workdir / "ssp", parameter_set=parameter_set,
+                                                   overrides=overrides)
+            system.close()
+            set_name = RESOLVED_SET if any(values.values()) else None
+        else:
+            path = Path(ssp_path)
+        if info is not None:
+            info.update(host="ecos", loaded=str(path), derived=derive, parameter_set=set_name, set_by_api={})
         run = workdir / "run"
         run.mkdir(parents=True, exist_ok=True)
         # ecos steps while t + H <= stopTime with t accumulated (t += H): ask for half a step more,
         # else the rounding of t can drop the last step; numSteps = int(stopTime / H) is still n
         cli_stop = t0 + (n + 0.5) * step
-        cmd = [str(ecos_executable()), "simulate", "--path", str(d), "--stepSize", repr(float(step)),
-               "--stopTime", repr(cli_stop), "--noParallel", "-l", "warn"]
+        cmd = [str(ecos_executable()), "simulate", "--path", str(Path(path).resolve()), "--stepSize",
+               repr(float(step)), "--stopTime", repr(cli_stop), "--noParallel", "-l", "warn"]
         if t0:
             cmd += ["--startTime", repr(float(t0))]
-        if any(values.values()):
-            cmd += ["--parameterSet", RESOLVED_SET]
+        if set_name is not None:
+            cmd += ["--parameterSet", set_name]
         proc = subprocess.run(cmd, cwd=run, env=ecos_cli_env(workdir=workdir), capture_output=True,
                               text=True, timeout=timeout)
         if proc.returncode != 0:

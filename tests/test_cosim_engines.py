@@ -11,6 +11,13 @@ same stepping scheme and the same communication points:
   ``t += H`` (``time_grid="accumulate"``).
 
 With those the results are bit-identical (the ecos CSV prints 6 decimals).
+
+Every host runs the packed ``BOPCrane.ssp`` UNCHANGED (``info["loaded"]`` is the
+archive, ``info["derived"]`` is False): libcosim applies the first binding
+(operational_45) itself, ecos the set named in ``init`` / ``--parameterSet``.
+The backlash-0 overrides go through libcosim's initial-value calls and
+ecospy's ``set_real``; only the ecos executable, which cannot set a value
+before initialisation, runs them on a derived copy (asserted below).
 With our default grid ``t0 + k*H`` the communication points differ from the
 hosts' by an ulp, deck.z = 36 m by an ulp (7e-15 m) gives 7e-6 N in a leg of
 1e9 N/m: rounding-level differences of ~3e-9 of the range of P1.Fz without
@@ -59,28 +66,87 @@ def ssp_file(tmp_path_factory, deck_fmu, crane_fmu) -> Path:
     return pack_ssp(tmp_path_factory.mktemp("ssp"), {"deck_motion": deck_fmu, "bopcrane": crane_fmu})
 
 
-def _all_runs(ssp_file: Path, overrides: dict, tmp: Path) -> dict[str, np.ndarray]:
+def _all_runs(ssp_file: Path, overrides: dict, tmp: Path) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
     kw = dict(parameter_set=SET, stop_time=STOP, step=STEP, overrides=overrides)
     out: dict[str, np.ndarray] = {}
+    info: dict[str, dict] = {"libcosim": {}, "ecospy": {}, "ecos_cli": {}}
     with ThreadPoolExecutor(max_workers=1) as pool:  # the ecos executable runs beside the in-process hosts
-        cli = pool.submit(engines.run_ecos_cli, ssp_file, workdir=tmp / "ecos_cli", **kw)
+        cli = pool.submit(engines.run_ecos_cli, ssp_file, workdir=tmp / "ecos_cli", info=info["ecos_cli"], **kw)
         out["master"] = run_ssp(ssp_file, jacobi=True, progress=False, **kw)
         out["master_ns"] = run_ssp(ssp_file, jacobi=True, progress=False, time_grid="nanoseconds", **kw)
         out["master_acc"] = run_ssp(ssp_file, jacobi=True, progress=False, time_grid="accumulate", **kw)
-        out["libcosim"] = engines.run_libcosim(ssp_file, **kw)
-        out["ecospy"] = engines.run_ecospy(ssp_file, **kw)
+        out["libcosim"] = engines.run_libcosim(ssp_file, info=info["libcosim"], **kw)
+        out["ecospy"] = engines.run_ecospy(ssp_file, info=info["ecospy"], **kw)
         out["ecos_cli"] = cli.result()
-    return out
+    return out, info
 
 
 @pytest.fixture(scope="module")
-def no_backlash(ssp_file, tmp_path_factory):
+def no_backlash_runs(ssp_file, tmp_path_factory):
     return _all_runs(ssp_file, NO_BACKLASH, tmp_path_factory.mktemp("b0"))
 
 
 @pytest.fixture(scope="module")
-def default_backlash(ssp_file, tmp_path_factory):
+def default_backlash_runs(ssp_file, tmp_path_factory):
     return _all_runs(ssp_file, {}, tmp_path_factory.mktemp("bdef"))
+
+
+@pytest.fixture(scope="module")
+def no_backlash(no_backlash_runs):
+    return no_backlash_runs[0]
+
+
+@pytest.fixture(scope="module")
+def default_backlash(default_backlash_runs):
+    return default_backlash_runs[0]
+
+
+# --------------------------------------------------------------------------- the archive, unchanged
+
+
+@pytest.mark.parametrize("host", ["libcosim", "ecospy", "ecos_cli"])
+def test_operational_45_runs_on_the_unchanged_archive(default_backlash_runs, ssp_file, host):
+    """The issue's requirement: the same .ssp runs unchanged; each host applies operational_45 itself."""
+    _, info = default_backlash_runs
+    assert info[host]["loaded"] == str(ssp_file) and info[host]["derived"] is False
+    assert info[host]["set_by_api"] == {}  # nothing set behind the host's back
+    if host == "libcosim":
+        assert info[host]["parameter_set"] == {"deck": SET}  # the first binding, applied by libcosim's SSP loader
+    else:
+        assert info[host]["parameter_set"] == SET  # init(parameter_set=...) / --parameterSet
+
+
+def test_backlash_0_where_each_host_gets_its_overrides(no_backlash_runs, ssp_file):
+    _, info = no_backlash_runs
+    crane = {"guide.backlash_x": 0.0, "guide.backlash_y": 0.0}
+    # libcosim: the unchanged archive + cosim_execution_set_real_initial_value (what its SSP loader calls)
+    assert info["libcosim"]["loaded"] == str(ssp_file) and not info["libcosim"]["derived"]
+    assert info["libcosim"]["set_by_api"] == {"crane": crane}
+    # ecospy: the unchanged archive + set_real before init (ecos applies it in init, after the set)
+    assert info["ecospy"]["loaded"] == str(ssp_file) and not info["ecospy"]["derived"]
+    assert info["ecospy"]["set_by_api"] == {"crane": crane}
+    # the ecos executable cannot set a value before initialisation: derived copy with one resolved SSV
+    assert info["ecos_cli"]["derived"] is True and info["ecos_cli"]["parameter_set"] == engines.RESOLVED_SET
+    assert info["ecos_cli"]["loaded"] != str(ssp_file)
+
+
+@pytest.mark.parametrize("run", ["libcosim", "ecospy"])
+def test_other_parameter_set_on_the_unchanged_archive(ssp_file, run):
+    """survival_90 (not the first binding): libcosim through its initial-value calls, ecos by name."""
+    kw = dict(parameter_set="survival_90", stop_time=0.5, step=0.01)
+    info: dict = {}
+    fn = {"libcosim": engines.run_libcosim, "ecospy": engines.run_ecospy}[run]
+    res = fn(ssp_file, info=info, **kw)
+    ref = run_ssp(ssp_file, jacobi=True, progress=False,
+                  time_grid={"libcosim": "nanoseconds", "ecospy": "accumulate"}[run], **kw)
+    assert info["loaded"] == str(ssp_file) and not info["derived"]
+    if run == "libcosim":
+        assert info["set_by_api"] == {"deck": {"sea.condition": 1, "sea.heading": 90.0}}
+    else:
+        assert info["parameter_set"] == "survival_90" and info["set_by_api"] == {}
+    for name in ("deck.deck.z", "deck.deck.phi", "crane.P1.Fz"):
+        np.testing.assert_array_equal(res[name], ref[name])
+    assert np.ptp(res["deck.deck.phi"]) > 0  # heading 90: roll, unlike operational_45's first-binding deck
 
 
 # --------------------------------------------------------------------------- layout
@@ -186,7 +252,7 @@ def test_ecos_cli_needs_ten_steps(ssp_file):
         engines.run_ecos_cli(ssp_file, parameter_set=SET, stop_time=0.05, step=0.01)
 
 
-def test_derived_ssp_for_third_party_hosts(ssp_file, tmp_path):
+def test_derived_ssp_for_the_ecos_executable(ssp_file, tmp_path):
     from lxml import etree
 
     d, system, values = engines.prepare_ssp_dir(ssp_file, tmp_path, parameter_set="survival_90",
@@ -194,6 +260,8 @@ def test_derived_ssp_for_third_party_hosts(ssp_file, tmp_path):
     system.close()
     assert values == {"deck": {"sea.condition": 1, "sea.heading": 90.0}, "crane": {"guide.backlash_x": 0.0}}
     root = etree.parse(str(d / "SystemStructure.ssd")).getroot()
+    # the only difference from the archive: the bindings
+    assert not root.findall(".//{*}ParameterBinding[@source='resources/operational_45.ssv']")
     ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
     conns = root.findall(".//ssd:Connection", ns)
     assert len(conns) == 18 and all(c.get("startElement") and c.get("endElement") for c in conns)
@@ -219,7 +287,6 @@ def test_bad_parameters_are_refused_before_the_host_starts(ssp_file, tmp_path, r
 
     fn = {"libcosim": run_libcosim, "ecospy": run_ecospy}[run]
     with pytest.raises(CosimInputError) as exc:
-        fn(ssp_file, parameter_set="operational_45", stop_time=0.1, step=0.01, overrides=overrides,
-           workdir=tmp_path)
+        fn(ssp_file, parameter_set="operational_45", stop_time=0.1, step=0.01, overrides=overrides)
     for w in words:
         assert w in str(exc.value), (w, str(exc.value))
