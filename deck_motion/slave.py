@@ -23,6 +23,10 @@ units only to Reals, so a Real carries ``unit="deg"`` (a master or SSP
 parameter set can see it is not radians), SSP parameter sets bind headings as
 Reals naturally, and the allowed set {0, 45, 90} is checked at initialisation
 either way.
+
+The 18 outputs live in one list ``self._out`` (getters/setters registered
+explicitly over it); ``get_real`` of outputs only, the master's batch, reads
+that list directly instead of PythonFMU's one getter call per variable.
 """
 
 from __future__ import annotations
@@ -80,14 +84,18 @@ class DeckMotionSlave(Fmi2Slave):
         self._error = None
         self._time = 0.0
         self._initialized = False
+        out = self._out = [36.0 if name == "deck.z" else 0.0 for name in DECK_SIGNAL_NAMES]
+        self._out_vr0 = len(self.vars)
+        self._get_ok = None  # the last vrs list checked to be outputs (the master's batch)
         for i, name in enumerate(DECK_SIGNAL_NAMES):
-            self._namespace(name).__dict__[name.rpartition(".")[2]] = 0.0
             self.register_variable(
                 Real(
                     name,
                     causality=Fmi2Causality.output,
                     variability=Fmi2Variability.continuous,
                     description=_signal_description(i),
+                    getter=lambda i=i: out[i],
+                    setter=lambda v, i=i: out.__setitem__(i, float(v)),
                 )
             )
         for name, (kind, default, unit, desc) in PARAMETERS.items():
@@ -96,8 +104,16 @@ class DeckMotionSlave(Fmi2Slave):
                 kind(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed, description=desc)
             )
             if unit is not None:
-                self.fmu_units[name] = unit
-        self.deck.z = 36.0  # consistent with deck.z0 before initialisation
+                self.fmu_units[name] = unit  # (deck.z starts at 36.0, consistent with deck.z0)
+
+    def get_real(self, vrs):
+        if vrs != self._get_ok:
+            lo, hi = self._out_vr0, self._out_vr0 + len(self._out)
+            if not all(lo <= vr < hi for vr in vrs):
+                return super().get_real(vrs)  # parameters too: PythonFMU's per-variable path
+            self._get_ok = list(vrs)
+        out, lo = self._out, self._out_vr0
+        return [out[vr - lo] for vr in vrs]
 
     def _namespace(self, dotted: str) -> SimpleNamespace:
         """The nested attribute holder of a dotted name (``deck.z`` -> ``self.deck``)."""
@@ -149,9 +165,7 @@ class DeckMotionSlave(Fmi2Slave):
         return DeckMotion.from_table(cond, heading, **opts)
 
     def _set_outputs(self, t: float) -> None:
-        values = self._motion.signals(t) if self._motion is not None else [math.nan] * 18
-        for name, v in zip(DECK_SIGNAL_NAMES, values):
-            setattr(self.deck, name.rpartition(".")[2], float(v))
+        self._out[:] = self._motion.signals(t).tolist() if self._motion is not None else [math.nan] * 18
 
     # ------------------------------------------------------------ FMI calls
 

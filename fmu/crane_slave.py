@@ -10,8 +10,11 @@ Variables
 - parameters: every key of `bopcrane.params.flat_defaults` (Integer for
   ``drive.mode`` and ``kinematics.order``, Real otherwise), variability fixed.
 
-Values live in one dict ``self._values`` (name -> value) behind explicit
-getters/setters, so copying the 24 inputs into the stepper is a list lookup.
+Values live in one list ``self._v`` indexed by value reference (the
+registration order: inputs, outputs, parameters) behind explicit
+getters/setters; ``get_real``/``set_real`` are overridden to read and write
+that list directly (PythonFMU's versions call one getter lambda per
+variable), and the 24 inputs and 54 outputs are list slices.
 
 FMI behaviour
 -------------
@@ -85,7 +88,10 @@ class CraneSlave(Fmi2Slave):
         super().__init__(**kwargs)
         self.modelName = "bopcrane"
         self.fmu_units = {}
-        self._values = {}
+        self._v = []  # value of every variable, indexed by value reference
+        self._vr = {}  # name -> value reference
+        self._real_vrs = set()
+        self._get_ok = self._set_ok = None  # the last vrs list checked to be Real (the master's batch)
         self._stepper = None
         self._built_params = None
         self._error = None  # initialisation failed: the message
@@ -102,39 +108,69 @@ class CraneSlave(Fmi2Slave):
             unit, desc = PARAM_INFO[name]
             kind = Integer if name in INTEGER_PARAMS else Real
             self._add(kind, name, value, unit, desc, Fmi2Causality.parameter, Fmi2Variability.fixed)
+        vr = self._vr
+        self._in = slice(vr[INPUT_NAMES[0]], vr[INPUT_NAMES[-1]] + 1)
+        self._outs = slice(vr[OUTPUT_NAMES[0]], vr[OUTPUT_NAMES[-1]] + 1)
+        assert [vr[n] for n in INPUT_NAMES] == list(range(self._in.start, self._in.stop))
+        assert [vr[n] for n in OUTPUT_NAMES] == list(range(self._outs.start, self._outs.stop))
 
     def _add(self, kind, name, start, unit, description, causality, variability):
-        self._values[name] = int(start) if kind is Integer else float(start)
         convert = int if kind is Integer else float
-        values = self._values
-        self.register_variable(
-            kind(
-                name,
-                causality=causality,
-                variability=variability,
-                description=description[:1].upper() + description[1:],
-                getter=lambda: values[name],
-                setter=lambda v: values.__setitem__(name, convert(v)),
-            )
+        values = self._v
+        i = len(values)
+        values.append(convert(start))
+        var = kind(
+            name,
+            causality=causality,
+            variability=variability,
+            description=description[:1].upper() + description[1:],
+            getter=lambda: values[i],
+            setter=lambda v: values.__setitem__(i, convert(v)),
         )
-        if kind is Real and unit:
-            self.fmu_units[name] = unit
+        self.register_variable(var)
+        if var.value_reference != i:  # pragma: no cover - PythonFMU numbers variables in registration order
+            raise AssertionError(f"{name}: value reference {var.value_reference}, expected {i}")
+        self._vr[name] = i
+        if kind is Real:
+            self._real_vrs.add(i)
+            if unit:
+                self.fmu_units[name] = unit
+
+    # ------------------------------------------------- fast batched get/set (same results as PythonFMU's)
+
+    def _check_real(self, vrs) -> list:
+        bad = [vr for vr in vrs if vr not in self._real_vrs]
+        if bad:
+            raise TypeError(f"Variable with valueReference={bad[0]} is not of type Real!")
+        return list(vrs)
+
+    def get_real(self, vrs):
+        if vrs != self._get_ok:
+            self._get_ok = self._check_real(vrs)
+        v = self._v
+        return [v[vr] for vr in vrs]
+
+    def set_real(self, vrs, values):
+        if vrs != self._set_ok:
+            self._set_ok = self._check_real(vrs)
+        v = self._v
+        for vr, x in zip(vrs, values):
+            v[vr] = float(x)
 
     # ------------------------------------------------------------------ helpers
 
     def _inputs(self) -> np.ndarray:
-        v = self._values
-        return np.array([v[n] for n in INPUT_NAMES], dtype=float)
+        return np.array(self._v[self._in], dtype=float)
 
     def _params_flat(self) -> dict:
-        v = self._values
-        return {n: v[n] for n in PARAM_INFO}
+        v, vr = self._v, self._vr
+        return {n: v[vr[n]] for n in PARAM_INFO}
 
     def _set_outputs(self) -> None:
-        out = self._stepper.outputs() if self._stepper is not None else [math.nan] * len(OUTPUT_NAMES)
-        v = self._values
-        for name, x in zip(OUTPUT_NAMES, out):
-            v[name] = float(x)
+        if self._stepper is not None:
+            self._v[self._outs] = self._stepper.outputs().tolist()
+        else:
+            self._v[self._outs] = [math.nan] * len(OUTPUT_NAMES)
 
     def _fail(self, msg: str) -> None:
         self._error = msg
@@ -205,7 +241,7 @@ class CraneSlave(Fmi2Slave):
 
     def _get_fmu_state(self):
         return {
-            "values": dict(self._values),
+            "values": dict(zip(self._vr, self._v)),
             "built_params": None if self._built_params is None else dict(self._built_params),
             "stepper": None if self._stepper is None else [float(x) for x in self._stepper.get_state()],
             "error": self._error,
@@ -217,10 +253,10 @@ class CraneSlave(Fmi2Slave):
     def _set_fmu_state(self, state):
         try:
             values = state["values"]
-            for name in self._values:
+            v = self._v
+            for name, i in self._vr.items():
                 if name in values:
-                    self._values[name] = int(values[name]) if isinstance(self._values[name], int) else float(
-                        values[name])
+                    v[i] = int(values[name]) if isinstance(v[i], int) else float(values[name])
             self._error = state["error"]
             self._step_error = state.get("step_error")
             self._initialized = state["initialized"]
