@@ -290,3 +290,18 @@ def test_bad_parameters_are_refused_before_the_host_starts(ssp_file, tmp_path, r
         fn(ssp_file, parameter_set="operational_45", stop_time=0.1, step=0.01, overrides=overrides)
     for w in words:
         assert w in str(exc.value), (w, str(exc.value))
+
+
+@pytest.mark.parametrize("run, message", [("libcosim", "startElement"), ("ecospy", "No element named")])
+def test_hosts_reject_system_connectors_hence_the_default_ssd_has_none(ssp_file, tmp_path, run, message):
+    """Why SystemStructure.ssd has no system I/O: with SystemStructureIO.ssd as the default SSD both hosts fail."""
+    import zipfile
+
+    io_default = tmp_path / "io_as_default.ssp"
+    with zipfile.ZipFile(ssp_file) as src, zipfile.ZipFile(io_default, "w") as dst:
+        for name in src.namelist():
+            if name != "SystemStructureIO.ssd":
+                dst.writestr(name, src.read("SystemStructureIO.ssd" if name == "SystemStructure.ssd" else name))
+    fn = {"libcosim": engines.run_libcosim, "ecospy": engines.run_ecospy}[run]
+    with pytest.raises(engines.EngineError, match=message):
+        fn(io_default, parameter_set=SET, stop_time=0.1, step=0.01)
