@@ -18,7 +18,10 @@ What a run does (MODEL.md sections 8 and 10)::
         record post-step values at t_{k+1} every ``output_interval / H`` steps
 
 Per FMU and step there is one ``setReal`` (all connected inputs) and one
-``getReal`` (all recorded outputs) call.
+``getReal`` (all recorded outputs) call, on value-reference and value arrays
+allocated once per run (FMPy's ``getReal``/``setReal`` build both per call).
+With ``keep=False`` the rows stream to ``results.csv`` as they are computed
+and are not kept (memory independent of the run length).
 
 Parameter sets: the ``ssd:ParameterBinding`` elements of a component are
 alternatives named by their ``ssv:ParameterSet`` name (the convention of
@@ -57,6 +60,7 @@ __all__ = [
     "CosimInputError",
     "MAIN_OUTPUTS",
     "SspSystem",
+    "CosimSummary",
     "DEFAULT_SSD",
     "load_ssp",
     "read_ssd_member",
@@ -111,7 +115,7 @@ class CosimError(BopCraneError, RuntimeError):
     """
 
     def __init__(self, component: str, time: float, fmu_message: str, call: str,
-                 results: np.ndarray | None = None, csv_path: Path | None = None):
+                 results: np.ndarray | None = None, csv_path: Path | None = None, rows: int | None = None):
         self.component = component
         self.time = time
         self.fmu_message = fmu_message
@@ -121,8 +125,8 @@ class CosimError(BopCraneError, RuntimeError):
         msg = f"FMU of component {component!r} failed in {call} at t = {time:.6g} s"
         if fmu_message:
             msg += f": {fmu_message}"
-        if results is not None:
-            msg += f" ({len(results)} rows recorded before the failure"
+        if results is not None or rows is not None:
+            msg += f" ({len(results) if rows is None else rows} rows recorded before the failure"
             msg += f", written to {csv_path})" if csv_path is not None else ")"
         super().__init__(msg)
 
@@ -583,6 +587,31 @@ class _Instance:
             self.instantiated = False
 
 
+@dataclass(frozen=True)
+class CosimSummary:
+    """What :func:`run_ssp` returns with ``keep=False`` (the rows went to ``results.csv`` only).
+
+    Attributes
+    ----------
+    rows : int
+        Rows recorded (the one at t0 included).
+    t_start, t_end : float
+        Time of the first and the last row, s.
+    csv_path : Path or None
+        ``out_dir/results.csv``, if ``out_dir`` was given.
+    minimum, maximum, last : dict
+        ``{"component.variable": value}`` over all rows (NaN ignored), and the last row.
+    """
+
+    rows: int
+    t_start: float
+    t_end: float
+    csv_path: Path | None
+    minimum: dict
+    maximum: dict
+    last: dict
+
+
 @dataclass
 class _Plan:
     """Batched value references of one instance: what it reads, what it writes."""
@@ -668,7 +697,8 @@ def run_ssp(
     time_grid: str = "multiply",
     plot: bool = True,
     ssd: str = DEFAULT_SSD,
-) -> np.ndarray:
+    keep: bool = True,
+) -> np.ndarray | CosimSummary:
     """Run the SSP with a fixed communication step and return the recorded outputs.
 
     Parameters
@@ -712,6 +742,13 @@ def run_ssp(
         column is always ``t0 + k*H``.
     plot : bool
         Write ``results.png`` when ``out_dir`` is given.
+    keep : bool
+        ``True`` (default): return every row. ``False``: streaming, for long
+        runs: rows are written to ``out_dir/results.csv`` (a temporary name,
+        moved into place at the end, also after a failure) in blocks of 1000
+        as they are computed and are not kept, so memory does not grow with
+        ``stop_time``; the plot uses every k-th row (at most 20 000). The CSV
+        holds the same text either way.
 
     Returns
     -------
@@ -719,6 +756,7 @@ def run_ssp(
         Structured array, fields ``time`` (s) then ``component.variable`` for
         every Real/Integer/Boolean output of every component; one row per
         recorded point, the first at t0 (after initialisation).
+        With ``keep=False`` a :class:`CosimSummary` instead.
 
     Raises
     ------
@@ -745,12 +783,14 @@ def run_ssp(
         t0 = system.start_time
         n_steps = _steps("stop_time - start_time", stop_time - t0, step)
         values = resolve_parameters(system, parameter_set, overrides)
-        return _run(system, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot)
+        return _run(system, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot,
+                    bool(keep))
     finally:
         system.close()
 
 
-def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot):
+def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot,
+         keep=True):
     order = system.order()
     comps = [system.components[n] for n in order]
     index = {n: i for i, n in enumerate(order)}
@@ -776,10 +816,11 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
         plans[index[e]].in_src.append((index[s], pos_in_out[index[s]][sc]))
 
     n_rows = n_steps // decim + 1
-    data = np.full((n_rows, len(columns) + 1), np.nan)
-    n_done = 0
-    latest: list[list[float]] = [[] for _ in comps]
     csv_path = Path(out_dir) / "results.csv" if out_dir is not None else None
+    rows = _Rows(n_rows, len(columns) + 1, keep, csv_path, columns)
+    # where each component's outputs go in a row: columns are per component in SSD order, outputs in order
+    col_start = [col_of.get(f"{comp.name}.{plans[i].out_names[0]}") if plans[i].out_names else None
+                 for i, comp in enumerate(comps)]
 
     ns0, ns_step = round(t0 * 1e9), round(step * 1e9)
 
@@ -793,34 +834,21 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
         return t_acc, step  # ecos: t += H
 
     def record(k: int) -> None:
-        nonlocal n_done
-        row = data[n_done]
+        row = rows.next_row()
         row[0] = t0 + k * step
-        for i, comp in enumerate(comps):
-            start = col_of.get(f"{comp.name}.{plans[i].out_names[0]}") if plans[i].out_names else None
+        for i in range(len(comps)):
+            start = col_start[i]
             if start is not None:
-                row[start:start + len(latest[i])] = latest[i]
-        n_done += 1
+                row[start:start + len(io[i].out)] = io[i].out
 
-    def get_outputs(i: int) -> None:
-        vrs = plans[i].out_vrs
-        latest[i] = instances[i].slave.getReal(vrs) if vrs else []
-
-    def set_inputs(i: int, src: list[list[float]]) -> None:
-        pl = plans[i]
-        if pl.in_vrs:
-            instances[i].slave.setReal(pl.in_vrs, [src[j][p] for j, p in pl.in_src])
-
-    def finish(partial: bool) -> np.ndarray:
-        arr = _to_structured(data[:n_done], columns)
-        if out_dir is not None:
-            Path(out_dir).mkdir(parents=True, exist_ok=True)
-            write_results_csv(csv_path, arr)
-            if plot and not partial:
-                plot_results(arr, Path(out_dir) / "results.png")
-        return arr
+    def finish(partial: bool) -> np.ndarray | CosimSummary:
+        res = rows.close(partial)
+        if plot and not partial and out_dir is not None:
+            plot_results(rows.preview(), Path(out_dir) / "results.png")
+        return res
 
     instances: list[_Instance] = []
+    io: list[_FastIO] = []
     current = (order[0] if order else "?", "instantiate", t0)
     bar = _Progress(n_steps, t0 + n_steps * step, progress)
     unzip_root = system.workdir / "unzipped"
@@ -835,41 +863,48 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
             current = (comp.name, "set parameters", t0)
             inst.set_values(values.get(comp.name, {}))
         for i, inst in enumerate(instances):
+            pl = plans[i]
+            io.append(_FastIO(inst.slave, pl.out_vrs, pl.in_vrs, [(io_src, p) for io_src, p in pl.in_src]))
+        for io_i in io:
+            io_i.bind(io)
+        for i, inst in enumerate(instances):
             current = (inst.name, "enterInitializationMode", t0)
             inst.slave.enterInitializationMode()
         for i, inst in enumerate(instances):  # dependency order: sources are read before their sinks are set
             current = (inst.name, "initialisation (set inputs / get outputs)", t0)
-            set_inputs(i, latest)
-            get_outputs(i)
+            io[i].set_inputs()
+            io[i].get_outputs()
         for i, inst in enumerate(instances):
             current = (inst.name, "exitInitializationMode", t0)
             inst.slave.exitInitializationMode()
         for i, inst in enumerate(instances):
             current = (inst.name, "getReal after initialisation", t0)
-            get_outputs(i)
+            io[i].get_outputs()
         record(0)
 
+        pairs = list(zip(instances, io))
         t_acc = t0
         for k in range(n_steps):
             t, h = _point(k, t_acc)
             if jacobi:
-                snapshot = [list(x) for x in latest]
-                for i, inst in enumerate(instances):
+                # every input is set from the outputs at t_k before any FMU steps (the outputs are
+                # copied into the input arrays), then all outputs are read
+                for inst, x in pairs:
                     current = (inst.name, "setReal", t)
-                    set_inputs(i, snapshot)
+                    x.set_inputs()
                     current = (inst.name, "doStep", t)
-                    inst.slave.doStep(t, h)
-                for i, inst in enumerate(instances):
+                    x.do_step(t, h)
+                for inst, x in pairs:
                     current = (inst.name, "getReal", t)
-                    get_outputs(i)
+                    x.get_outputs()
             else:
-                for i, inst in enumerate(instances):
+                for inst, x in pairs:
                     current = (inst.name, "setReal", t)
-                    set_inputs(i, latest)
+                    x.set_inputs()
                     current = (inst.name, "doStep", t)
-                    inst.slave.doStep(t, h)
+                    x.do_step(t, h)
                     current = (inst.name, "getReal", t)
-                    get_outputs(i)
+                    x.get_outputs()
             t_acc = t_acc + step
             if (k + 1) % decim == 0:
                 record(k + 1)
@@ -886,11 +921,157 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
         arr = finish(partial=True)
         for x in instances:
             x.close()
-        raise CosimError(name, t, fmu_msg, call, results=arr, csv_path=csv_path) from exc
+        if keep:
+            raise CosimError(name, t, fmu_msg, call, results=arr, csv_path=csv_path) from exc
+        raise CosimError(name, t, fmu_msg, call, csv_path=csv_path, rows=arr.rows) from exc
     bar.done()
     for x in instances:
         x.close()
     return finish(partial=False)
+
+
+class _FastIO:
+    """One instance's per-step FMI calls on arrays allocated once.
+
+    ``getReal``/``setReal``/``doStep`` go to FMPy's ctypes functions with the
+    value-reference and value arrays of this run (FMPy's wrappers build both
+    per call); a status worse than fmi2Warning raises
+    :class:`fmpy.fmi1.FMICallException`, as FMPy does. ``out`` is a NumPy view
+    of the output values; the inputs are gathered from the sources' ``out``.
+    """
+
+    def __init__(self, slave, out_vrs, in_vrs, in_src):
+        import ctypes
+
+        from fmpy.fmi1 import FMICallException
+
+        self._exc = FMICallException
+        self.slave = slave
+        comp = slave.component
+        fns = getattr(slave, "_functions", {})  # FMPy's raw ctypes functions (fmi1.py: _loadFunctions)
+
+        def raw(name, wrapped):
+            f = fns.get(name)
+            return (lambda *a: f(comp, *a)) if f is not None else (lambda *a: wrapped(comp, *a) or 0)
+
+        self._get = raw("fmi2GetReal", slave.fmi2GetReal)
+        self._set = raw("fmi2SetReal", slave.fmi2SetReal)
+        self._step = raw("fmi2DoStep", slave.fmi2DoStep)
+        self.n_out, self.n_in = len(out_vrs), len(in_vrs)
+        self._out_vr = (ctypes.c_uint * self.n_out)(*out_vrs)
+        self._out_buf = (ctypes.c_double * self.n_out)()
+        self.out = np.frombuffer(self._out_buf, dtype=np.float64) if self.n_out else np.empty(0)
+        self._in_vr = (ctypes.c_uint * self.n_in)(*in_vrs)
+        self._in_buf = (ctypes.c_double * self.n_in)()
+        self._in = np.frombuffer(self._in_buf, dtype=np.float64) if self.n_in else np.empty(0)
+        self._in_src = in_src
+        self._gather = None
+
+    def bind(self, io: list["_FastIO"]) -> None:
+        """Resolve the input sources to (source out array, positions) groups."""
+        groups: dict[int, tuple[list[int], list[int]]] = {}
+        for j, (src, p) in enumerate(self._in_src):
+            dst, pos = groups.setdefault(src, ([], []))
+            dst.append(j)
+            pos.append(p)
+        self._gather = [(np.array(dst), io[src].out, np.array(pos)) for src, (dst, pos) in groups.items()]
+
+    def _check(self, status: int, name: str) -> None:
+        if status > 1:  # fmi2Warning
+            raise self._exc(function=name, status=status)
+
+    def get_outputs(self) -> None:
+        if self.n_out:
+            self._check(self._get(self._out_vr, self.n_out, self._out_buf), "fmi2GetReal")
+
+    def set_inputs(self) -> None:
+        if self.n_in:
+            for dst, src, pos in self._gather:
+                self._in[dst] = src[pos]
+            self._check(self._set(self._in_vr, self.n_in, self._in_buf), "fmi2SetReal")
+
+    def do_step(self, t: float, h: float) -> None:
+        self._check(self._step(t, h, 1), "fmi2DoStep")
+
+
+class _Rows:
+    """The recorded rows: kept in one array (``keep``), or streamed to ``csv_path`` in blocks.
+
+    Streaming writes ``%.17g`` rows (the text of :func:`write_results_csv`) to
+    a temporary file next to ``csv_path``, moved into place by :meth:`close`
+    (also after a failure), and keeps only running extremes, the last row and
+    every k-th row (at most ``preview_rows``) for the plot.
+    """
+
+    BLOCK = 1000
+
+    def __init__(self, n_rows: int, width: int, keep: bool, csv_path: Path | None, columns: list[str],
+                 preview_rows: int = 20000):
+        self.keep, self.csv_path, self.columns = keep, csv_path, columns
+        self.n = 0
+        self.data = np.full((n_rows if keep else min(n_rows, self.BLOCK), width), np.nan)
+        self._fh = self._tmp = None
+        self._every = max(1, -(-n_rows // preview_rows))
+        self._preview: list[np.ndarray] = []
+        self._lo = np.full(width, np.inf)
+        self._hi = np.full(width, -np.inf)
+        self._last = np.full(width, np.nan)
+        self._first_time = math.nan
+        self._flushed = 0  # rows written to the CSV
+        if not keep and csv_path is not None:
+            csv_path.parent.mkdir(parents=True, exist_ok=True)
+            fd, self._tmp = tempfile.mkstemp(prefix="." + csv_path.name + ".", suffix=".tmp", dir=csv_path.parent)
+            self._fh = os.fdopen(fd, "w", newline="")
+            self._fh.write(",".join(["time"] + columns) + "\n")
+
+    def next_row(self) -> np.ndarray:
+        if self.keep:
+            row = self.data[self.n]
+        else:
+            i = self.n - self._flushed
+            if i == self.data.shape[0]:
+                self._flush()
+                i = 0
+            row = self.data[i]
+            row[:] = np.nan
+        self.n += 1
+        return row
+
+    def _flush(self) -> None:
+        block = self.data[:self.n - self._flushed]
+        if len(block) == 0:
+            return
+        if self._flushed == 0:
+            self._first_time = float(block[0, 0])
+        np.fmin(self._lo, block.min(axis=0), out=self._lo)
+        np.fmax(self._hi, block.max(axis=0), out=self._hi)
+        self._last = block[-1].copy()
+        first = (-self._flushed) % self._every  # rows of the whole run with index % every == 0
+        self._preview.append(block[first::self._every].copy())
+        if self._fh is not None:
+            np.savetxt(self._fh, block, fmt="%.17g", delimiter=",")
+        self._flushed += len(block)
+
+    def preview(self) -> np.ndarray:
+        """The rows to plot: all of them (``keep``) or every k-th."""
+        if self.keep:
+            return _to_structured(self.data[:self.n], self.columns)
+        return _to_structured(np.concatenate(self._preview) if self._preview else self.data[:0], self.columns)
+
+    def close(self, partial: bool) -> np.ndarray | CosimSummary:
+        if self.keep:
+            arr = _to_structured(self.data[:self.n], self.columns)
+            if self.csv_path is not None:
+                write_results_csv(self.csv_path, arr)
+            return arr
+        self._flush()
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+            os.replace(self._tmp, self.csv_path)
+        as_dict = lambda a: {c: float(v) for c, v in zip(self.columns, a[1:])}  # noqa: E731
+        return CosimSummary(self.n, self._first_time, float(self._last[0]), self.csv_path,
+                            as_dict(self._lo), as_dict(self._hi), as_dict(self._last))
 
 
 # --------------------------------------------------------------------------- results
@@ -1039,6 +1220,7 @@ def cmd_cosim(args: argparse.Namespace) -> int:
             out_dir=args.out,
             progress=not args.no_progress,
             ssd=args.ssd,
+            keep=False,  # streamed to results.csv: memory does not grow with --stop-time
         )
     except CosimInputError as exc:
         print(f"bopcrane cosim: error: {exc}", file=sys.stderr)
@@ -1046,5 +1228,5 @@ def cmd_cosim(args: argparse.Namespace) -> int:
     except CosimError as exc:
         print(f"bopcrane cosim: {exc}", file=sys.stderr)
         return 1
-    print(f"{len(res)} rows, t = {res['time'][0]:g} .. {res['time'][-1]:g} s -> {Path(args.out) / 'results.csv'}")
+    print(f"{res.rows} rows, t = {res.t_start:g} .. {res.t_end:g} s -> {Path(args.out) / 'results.csv'}")
     return 0
