@@ -98,6 +98,17 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+
+    if args.quick:
+        run_bench(duration=1.0, repeats=1, accuracy_duration=1.0, long_duration=6.0, ecos_cli=not args.no_ecos_cli)
+    else:
+        run_bench(duration=args.duration, repeats=args.repeats, accuracy_duration=args.accuracy_duration,
+                  long_duration=args.long_duration, ecos_cli=not args.no_ecos_cli)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="bopcrane",
@@ -150,6 +161,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out", help="output folder (default out)")
     p.add_argument("--duration", type=float, default=60.0, help="simulated time, s (default 60)")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("bench", help="speed, memory and accuracy of the core, the FMU and the SSP in every host",
+                       description="Real-time factors (medians, each run in a fresh process), peak memory and "
+                                   "accuracy against the adaptive reference of the in-process core, the crane FMU "
+                                   "under FMPy, and the coupled SSP under our master, libcosim and ecos; RHS cost; "
+                                   "memory of a long streamed run.")
+    p.add_argument("--duration", type=float, default=600.0, help="simulated time of each run, s (default 600)")
+    p.add_argument("--repeats", type=int, default=3, help="runs per variant, medians printed (default 3)")
+    p.add_argument("--accuracy-duration", type=float, default=None,
+                   help="simulated time of the backlash-0 accuracy runs, s (default: --duration)")
+    p.add_argument("--long-duration", type=float, default=3600.0,
+                   help="the long streamed in-process run, s (default 3600)")
+    p.add_argument("--no-ecos-cli", action="store_true", help="leave out the ecos executable")
+    p.add_argument("--quick", action="store_true",
+                   help="a tiny run (1 s, one repeat, 6 s streamed) to check that the benchmark works")
+    p.set_defaults(func=cmd_bench)
 
     try:
         from .cosim import add_cosim_parser

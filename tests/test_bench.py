@@ -1,0 +1,65 @@
+"""`bopcrane bench --quick` runs end to end (so the benchmark cannot rot), and the
+fast paths it measures equal the reference operations. No timing is asserted."""
+
+import numpy as np
+
+from bopcrane.cli import main
+
+
+def test_bench_quick_prints_every_figure(capsys):
+    assert main(["bench", "--quick"]) == 0
+    text = capsys.readouterr().out
+    for words in ("(a) in-process core", "(b) crane FMU alone", "(c) coupled .ssp, our master",
+                  "(d) coupled .ssp, libcosim", "(e) coupled .ssp, ecos", "adaptive reference",
+                  "(c)/(a) =", "(c)/(d) =", "(c)/(e) =", "RHS evaluation", "evaluations per simulated second",
+                  "streamed in-process runs"):
+        assert words in text, words
+    assert "failed" not in text, text
+    # every variant ran and was compared with the reference (a number in the accuracy column)
+    rows = [line for line in text.splitlines() if line.startswith("(")]
+    assert len(rows) >= 5 and all(line.split()[-1][0].isdigit() for line in rows), text
+
+
+def test_stepper_input_grid_equals_extrapolate_grid():
+    """CraneStepper's vectorised sub-step inputs are kernel.extrapolate_grid bit for bit
+    (same floating-point operations), so the FMU's trajectory did not change."""
+    from bopcrane import kernel
+    from bopcrane.simulate import _extrapolated
+
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        u0 = rng.normal(size=24) * 10.0 ** rng.integers(-4, 4)
+        taus = np.concatenate([[0.0], np.sort(rng.uniform(0.0, 0.2, 20))])
+        assert np.array_equal(_extrapolated(u0, taus), kernel.extrapolate_grid(u0, taus))
+
+
+def test_streamed_run_writes_the_same_csv_and_summary(tmp_path):
+    import bopcrane
+    from deck_motion import DeckMotion
+
+    deck = DeckMotion.from_table("operational", 45)
+    kept = bopcrane.simulate(None, deck, 3.0, csv_path=tmp_path / "a.csv")
+    s = bopcrane.simulate(None, deck, 3.0, csv_path=tmp_path / "b.csv", keep=False)
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+    assert s.rows == len(kept) and s.t_end == kept["time"][-1]
+    assert s.maximum["P1.Fz"] == kept["P1.Fz"].max() and s.last["rope1.F"] == kept["rope1.F"][-1]
+
+
+def test_streamed_ssp_run_writes_the_same_csv(tmp_path, deck_fmu, crane_fmu):
+    """run_ssp(keep=False): the rows go to results.csv in blocks (3 here) and are not kept; same text."""
+    from bopcrane.cosim import _Rows, read_results_csv, run_ssp
+    from bopcrane_ssp.pack import pack_ssp
+
+    ssp = pack_ssp(tmp_path / "ssp", {"deck_motion": deck_fmu, "bopcrane": crane_fmu})
+    kw = dict(parameter_set="operational_45", stop_time=2.5, step=0.01, progress=False, plot=False)
+    kept = run_ssp(ssp, out_dir=tmp_path / "a", **kw)
+    old, _Rows.BLOCK = _Rows.BLOCK, 100
+    try:
+        s = run_ssp(ssp, out_dir=tmp_path / "b", keep=False, **kw)
+    finally:
+        _Rows.BLOCK = old
+    assert (tmp_path / "a" / "results.csv").read_text() == (tmp_path / "b" / "results.csv").read_text()
+    assert s.rows == len(kept) == 251 and s.t_end == 2.5
+    assert s.maximum["crane.P1.Fz"] == kept["crane.P1.Fz"].max()
+    assert s.last["crane.rope1.F"] == kept["crane.rope1.F"][-1]
+    np.testing.assert_array_equal(read_results_csv(s.csv_path)["crane.P1.Fz"], kept["crane.P1.Fz"])
