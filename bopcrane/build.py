@@ -26,7 +26,11 @@ def run_main_job(out_dir: str | Path, *, duration: float = 60.0, parameter_set: 
         print(f"wrote {p}")
     res_dir = out / "cosim"
     print(f"running {paths['ssp']} ({parameter_set}, {duration:g} s, step {step:g} s) with the FMPy master")
-    run_ssp(paths["ssp"], parameter_set=parameter_set, stop_time=duration, step=step, out_dir=res_dir,
-            progress=True)
-    print(f"wrote {res_dir / 'results.csv'}")
+    res = run_ssp(paths["ssp"], parameter_set=parameter_set, stop_time=duration, step=step, out_dir=res_dir,
+                  progress=True)
+    from .studies import format_summary, summary
+
+    crane = {n[len("crane."):]: res[n] for n in res.dtype.names if n.startswith("crane.")}
+    print(format_summary(summary(crane)))
+    print(f"wrote {res_dir / 'results.csv'} and {res_dir / 'results.png'}")
     return res_dir
