@@ -375,7 +375,7 @@ def run_libcosim(
                           "Boolean": ex.boolean_initial_value, "String": ex.string_initial_value}[kind]
                 if not setter(idx, vr, value):
                     raise EngineError(f"libcosim: cannot set {comp}.{name} = {value!r}: {get_last_error_message()}")
-        obs = CosimObserver.create_time_series()
+        obs = CosimObserver.create_time_series(buffer_size=n + 1)  # the default buffer holds 10 000 samples
         ex.add_observer(obs)
         refs: list[tuple[int, int]] = []
         for col in cols:
