@@ -40,6 +40,31 @@
  * CPython (numpy in particular) cannot be initialised a second time in one
  * process, so keeping it resident makes unload/reload in one process safe.
  *
+ * Exit order. PythonFMU 0.7's library (pythonfmu/PySlaveInstance.cpp)
+ * holds its interpreter guard in a namespace-scope std::shared_ptr<PyState>
+ * and resets it in an __attribute__((destructor)) (finalizePythonInterpreter:
+ * "pyState = nullptr"). That order is right at dlclose (the destructor runs
+ * before __cxa_finalize) but wrong at process exit, which is when a resident
+ * library goes: exit() first runs the __cxa_atexit handlers, among them the
+ * shared_ptr's own destructor (the PyState block is freed, the pointer left
+ * as it was), and only then _dl_fini, whose destructor call resets the
+ * destroyed shared_ptr and so decrements the use count inside the freed
+ * 128-byte block. One such write per copy of the library (one copy per
+ * extracted FMU), after the heap has been handed back: in a process that used
+ * the FMUs in-process it aborts at exit, now and then, with "corrupted
+ * double-linked list" (valgrind: invalid read/write in
+ * finalizePythonInterpreter, block freed in __run_exit_handlers). The shim
+ * therefore calls finalizePythonInterpreter itself from an atexit handler
+ * registered right after loading the library, so it runs before that
+ * destructor (atexit handlers run last registered, first run): the reset then
+ * happens while the shared_ptr is alive, its destructor and the later
+ * destructor call both see an empty pointer. It is the very call
+ * PythonFMU makes on unload, done once, at exit only (the interpreter a
+ * non-Python host's PyState started is finalized then, as before). For the
+ * handler to be there at exit the shim pins itself (RTLD_NODELETE): a host's
+ * dlclose no longer unmaps it, so neither the handler nor the logger
+ * PythonFMU's instances were given can be unmapped under them.
+ *
  * Thread safety: per instance, as FMI 2.0 requires of the host (one call at
  * a time per instance); the "worst status of this call" lives in the
  * instance record, and PythonFMU delivers a call's messages before it returns.
@@ -80,6 +105,18 @@ static pthread_once_t load_once = PTHREAD_ONCE_INIT;
 static int loaded = 0;
 static char load_error[8192];
 
+/* PythonFMU's "pyState = nullptr" (see the header, "Exit order"), NULL if absent. */
+typedef void finalize_fn(void);
+static finalize_fn *inner_finalize;
+
+static void finalize_inner_at_exit(void)
+{
+    finalize_fn *f = inner_finalize;
+    inner_finalize = NULL;
+    if (f != NULL)
+        f();
+}
+
 static void load_inner(void)
 {
     Dl_info info;
@@ -114,6 +151,14 @@ static void load_inner(void)
     }
     SHIM_FUNCTIONS(X)
 #undef X
+    /* Exit order (header): pin the shim, then register the reset after the library's own
+     * static destructors were registered by its load, so that it runs before them. */
+    if (dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE) != NULL) {
+        inner_finalize = (finalize_fn *)dlsym(lib, "finalizePythonInterpreter");
+        if (inner_finalize != NULL && atexit(finalize_inner_at_exit) != 0)
+            inner_finalize = NULL;
+    }
+    dlerror(); /* a missing finalizePythonInterpreter (another PythonFMU) is no error */
     loaded = 1; /* the handle is kept for the life of the process, see the header */
 }
 
