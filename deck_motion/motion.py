@@ -222,6 +222,33 @@ class DeckMotion:
         r2 = np.where(inside, 0.5 * k * k * np.cos(arg), 0.0)
         return r, r1, r2
 
+    def _signals_scalar(self, t: float) -> np.ndarray:
+        """:meth:`signals` for one float time: the same operations in the same
+        order on Python floats (``math`` and numpy's ``sin``/``cos`` agree here;
+        ``tests/test_deck_motion_model.py`` checks both paths give the same values)."""
+        w = 2.0 * math.pi / self.period
+        s = math.sin(w * t)
+        c = math.cos(w * t)
+        tr = self.ramp_time
+        if tr == 0.0:
+            r, r1, r2 = (0.0 if t < 0.0 else 1.0), 0.0, 0.0
+        elif 0.0 < t < tr:
+            k = math.pi / tr
+            arg = k * t
+            r, r1, r2 = 0.5 * (1.0 - math.cos(arg)), 0.5 * k * math.sin(arg), 0.5 * k * k * math.cos(arg)
+        else:
+            r, r1, r2 = (1.0 if t >= tr else 0.0), 0.0, 0.0
+        f0 = r * s
+        f1 = r1 * s + r * w * c
+        f2 = r2 * s + 2.0 * r1 * w * c - r * w * w * s
+        out = np.zeros(18)
+        for col, amp in ((_Z, self.a3), (_THETA, self.a5), (_PHI, self.a6)):
+            out[col] = amp * f0
+            out[6 + col] = amp * f1
+            out[12 + col] = amp * f2
+        out[_Z] += self.z0
+        return out
+
     def signals(self, t):
         """The 18 deck signals at time(s) ``t``.
 
@@ -236,6 +263,8 @@ class DeckMotion:
             Shape (18,) for a scalar ``t``, (n, 18) for an array, columns in the
             order of `DECK_SIGNAL_NAMES` (m, rad; m/s, rad/s; m/s2, rad/s2).
         """
+        if type(t) is float:  # the FMU's per-step call: scalar math, ~10x faster than numpy on one value
+            return self._signals_scalar(t)
         tt = np.asarray(t, dtype=float)
         scalar = tt.ndim == 0
         tt = np.atleast_1d(tt)

@@ -186,3 +186,18 @@ def test_unknown_heading_lists_allowed():
     msg = str(e.value)
     assert "heading = 30" in msg and "0, 45, 90" in msg
     assert isinstance(e.value, ValueError)
+
+
+@pytest.mark.parametrize("ramp", [0.0, 10.0])
+def test_scalar_path_equals_vector_path(ramp):
+    """signals(float) takes a scalar fast path (the deck FMU calls it every
+    step); it must give the vector path's values. Both evaluate the same
+    expressions in the same order; the only possible difference is the last
+    bit of sin/cos between math and numpy on some CPUs, hence 1 ulp-scale
+    tolerance (4e-16 relative on z0 = 36 m), and exact equality here where
+    they agree."""
+    m = DeckMotion.from_table("survival", 45, ramp_time=ramp)
+    t = np.concatenate([np.linspace(-1.0, 25.0, 2601), [0.0, ramp, 10.0]])
+    vec = m.signals(t)
+    sca = np.array([m.signals(float(x)) for x in t])
+    np.testing.assert_allclose(sca, vec, rtol=4e-16, atol=1e-18)
