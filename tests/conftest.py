@@ -86,13 +86,32 @@ def unpacked(tmp_path_factory):
     return _unpack
 
 
+#: Instances made by ``open_slave`` and not freed yet (see `_free_forgotten_slaves`).
+_LIVE_SLAVES: list = []
+
+
+@pytest.fixture(autouse=True)
+def _free_forgotten_slaves():
+    """Free, after each test, the ``open_slave`` instances the test did not free (it failed
+    before its ``freeInstance``, say): every instance is freed while the interpreter and the
+    instance's logger callback are alive, never at an unknown later time."""
+    yield
+    while _LIVE_SLAVES:
+        slave = _LIVE_SLAVES.pop()
+        try:
+            slave.freeInstance()
+        except Exception:  # noqa: BLE001 - cleanup of a test that failed already
+            pass
+
+
 @pytest.fixture(scope="session")
 def open_slave(unpacked):
     """Return ``open_slave(fmu, capture, name, logging_on=True) -> FMU2Slave``, instantiated.
 
     With debug logging on every message reaches ``capture``; with it off the
     FMUs' status shim still passes on warnings and errors (PythonFMU alone
-    would pass on nothing).  Callers free the instance (``slave.freeInstance()``).
+    would pass on nothing).  Callers free the instance (``slave.freeInstance()``);
+    one a test leaves behind is freed when the test ends.
     """
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
@@ -114,6 +133,15 @@ def open_slave(unpacked):
         cb.freeMemory = defaultCallbacks.freeMemory
         keep.append(cb)
         slave.instantiate(callbacks=cb, loggingOn=logging_on)
+        fmpy_free = slave.freeInstance
+
+        def free_once():  # FMPy's freeInstance would free (and dlclose) a second time
+            if slave in _LIVE_SLAVES:
+                _LIVE_SLAVES.remove(slave)
+                fmpy_free()
+
+        slave.freeInstance = free_once
+        _LIVE_SLAVES.append(slave)
         slave.md = md
         slave.vr = {v.name: v.valueReference for v in md.modelVariables}
         return slave
