@@ -367,45 +367,51 @@ def run_libcosim(
             ex = CosimExecution.from_ssp_file(str(ssp_path), step_size=step_ns)
         except AssertionError:
             raise EngineError(f"libcosim could not load {ssp_path}: {get_last_error_message()}") from None
-        for comp, vals in extra.items():
-            idx = ex.slave_index_from_instance_name(comp)
-            for name, value in vals.items():
-                kind, vr = _var_kind(system, comp, name)
-                setter = {"Real": ex.real_initial_value, "Integer": ex.integer_initial_value,
-                          "Boolean": ex.boolean_initial_value, "String": ex.string_initial_value}[kind]
-                if not setter(idx, vr, value):
-                    raise EngineError(f"libcosim: cannot set {comp}.{name} = {value!r}: {get_last_error_message()}")
-        obs = CosimObserver.create_time_series(buffer_size=n + 1)  # the default buffer holds 10 000 samples
-        ex.add_observer(obs)
-        refs: list[tuple[int, int]] = []
-        for col in cols:
-            comp, _, var = col.partition(".")
-            idx = ex.slave_index_from_instance_name(comp)
-            refs.append((idx, system.components[comp].variables[var].vr))
-            if not obs.start_time_series(idx, refs[-1][1], CosimVariableType.REAL):
-                raise EngineError(f"libcosim: cannot observe {col}: {get_last_error_message()}")
-        if not ex.step(n):
-            raise EngineError(f"libcosim failed while stepping: {get_last_error_message()}")
-        # libcosimpy's time_series_real_samples drops a sample when step 0 is present; call the C API directly
-        fn = libcosimc().cosim_observer_slave_get_real_samples
-        fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
-                       ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64),
-                       ctypes.POINTER(ctypes.c_int64)]
-        fn.restype = ctypes.c_int64
-        ptr = ctypes.cast(obs._CosimObserver__ptr, ctypes.c_void_p)
-        m = n + 1
-        rows = np.full((m, len(cols) + 1), np.nan)
-        for j, (idx, vr) in enumerate(refs):
-            vals = (ctypes.c_double * m)()
-            steps = (ctypes.c_int64 * m)()
-            tps = (ctypes.c_int64 * m)()
-            got = fn(ptr, idx, vr, 0, m, vals, steps, tps)
-            if got != m or list(steps) != list(range(m)):
-                raise EngineError(f"libcosim: {cols[j]}: expected samples of steps 0..{n}, got {got}")
-            rows[:, j + 1] = np.frombuffer(vals, dtype=np.float64)
-            if j == 0:
-                rows[:, 0] = np.frombuffer(tps, dtype=np.int64) / 1e9
-        del ex, obs
+        obs = None
+        try:
+            for comp, vals in extra.items():
+                idx = ex.slave_index_from_instance_name(comp)
+                for name, value in vals.items():
+                    kind, vr = _var_kind(system, comp, name)
+                    setter = {"Real": "real_initial_value", "Integer": "integer_initial_value",
+                              "Boolean": "boolean_initial_value", "String": "string_initial_value"}[kind]
+                    if not getattr(ex, setter)(idx, vr, value):  # no bound method left holding ex
+                        raise EngineError(
+                            f"libcosim: cannot set {comp}.{name} = {value!r}: {get_last_error_message()}")
+            obs = CosimObserver.create_time_series(buffer_size=n + 1)  # the default buffer holds 10 000 samples
+            ex.add_observer(obs)
+            refs: list[tuple[int, int]] = []
+            for col in cols:
+                comp, _, var = col.partition(".")
+                idx = ex.slave_index_from_instance_name(comp)
+                refs.append((idx, system.components[comp].variables[var].vr))
+                if not obs.start_time_series(idx, refs[-1][1], CosimVariableType.REAL):
+                    raise EngineError(f"libcosim: cannot observe {col}: {get_last_error_message()}")
+            if not ex.step(n):
+                raise EngineError(f"libcosim failed while stepping: {get_last_error_message()}")
+            # libcosimpy's time_series_real_samples drops a sample when step 0 is present; call the C API directly
+            fn = libcosimc().cosim_observer_slave_get_real_samples
+            fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
+                           ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64),
+                           ctypes.POINTER(ctypes.c_int64)]
+            fn.restype = ctypes.c_int64
+            ptr = ctypes.cast(obs._CosimObserver__ptr, ctypes.c_void_p)
+            m = n + 1
+            rows = np.full((m, len(cols) + 1), np.nan)
+            for j, (idx, vr) in enumerate(refs):
+                vals = (ctypes.c_double * m)()
+                steps = (ctypes.c_int64 * m)()
+                tps = (ctypes.c_int64 * m)()
+                got = fn(ptr, idx, vr, 0, m, vals, steps, tps)
+                if got != m or list(steps) != list(range(m)):
+                    raise EngineError(f"libcosim: {cols[j]}: expected samples of steps 0..{n}, got {got}")
+                rows[:, j + 1] = np.frombuffer(vals, dtype=np.float64)
+                if j == 0:
+                    rows[:, 0] = np.frombuffer(tps, dtype=np.int64) / 1e9
+        finally:
+            # free the FMU instances now, also on an error (a traceback would keep them until some
+            # later collection, possibly during interpreter shutdown): the execution first, then the observer
+            del ex, obs
         return _to_structured(rows, cols)
 
 
