@@ -92,6 +92,17 @@ _SSD_NS = {
 }
 
 
+
+def _mkstemp_public(**kw) -> tuple[int, str]:
+    """``tempfile.mkstemp`` with the permissions of a normal new file
+    (0666 less the umask) instead of 0600: the file is renamed into place as
+    the user's result."""
+    fd, path = tempfile.mkstemp(**kw)
+    mask = os.umask(0)
+    os.umask(mask)
+    os.fchmod(fd, 0o666 & ~mask)
+    return fd, path
+
 class CosimInputError(ParameterError):
     """A bad argument of the master: file, parameter set, step, override."""
 
@@ -1020,7 +1031,7 @@ class _Rows:
         self._flushed = 0  # rows written to the CSV
         if not keep and csv_path is not None:
             csv_path.parent.mkdir(parents=True, exist_ok=True)
-            fd, self._tmp = tempfile.mkstemp(prefix="." + csv_path.name + ".", suffix=".tmp", dir=csv_path.parent)
+            fd, self._tmp = _mkstemp_public(prefix="." + csv_path.name + ".", suffix=".tmp", dir=csv_path.parent)
             self._fh = os.fdopen(fd, "w", newline="")
             self._fh.write(",".join(["time"] + columns) + "\n")
 
@@ -1093,7 +1104,7 @@ def write_results_csv(path: str | os.PathLike, results: np.ndarray) -> Path:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    fd, tmp = _mkstemp_public(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", newline="") as f:
             f.write(",".join(results.dtype.names) + "\n")
@@ -1146,7 +1157,7 @@ def plot_results(results: np.ndarray, path: str | os.PathLike, columns: Iterable
     axes[-1, 0].set_xlabel("time (s)")
     fig.tight_layout()
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.stem + ".", suffix=".png", dir=path.parent)
+    fd, tmp = _mkstemp_public(prefix="." + path.stem + ".", suffix=".png", dir=path.parent)
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=110)

@@ -210,6 +210,9 @@ def pack_ssp(out_dir: Path, fmus: dict[str, Path], *, validate: bool = True) -> 
     members += [(f"resources/{name}.ssv", (SOURCE_DIR / f"{name}.ssv").read_bytes()) for name in PARAMETER_SETS]
 
     fd, tmp = tempfile.mkstemp(prefix=".BOPCrane.", suffix=".ssp.tmp", dir=out_dir)
+    mask = os.umask(0)
+    os.umask(mask)
+    os.fchmod(fd, 0o666 & ~mask)  # a normal file once renamed into place, not mkstemp's 0600
     os.close(fd)
     try:
         with zipfile.ZipFile(tmp, "w") as zf:
