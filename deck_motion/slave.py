@@ -84,6 +84,7 @@ class DeckMotionSlave(Fmi2Slave):
         self._error = None
         self._time = 0.0
         self._initialized = False
+        self._in_init = False
         out = self._out = [36.0 if name == "deck.z" else 0.0 for name in DECK_SIGNAL_NAMES]
         self._out_vr0 = len(self.vars)
         self._get_ok = None  # the last vrs list checked to be outputs (the master's batch)
@@ -107,6 +108,8 @@ class DeckMotionSlave(Fmi2Slave):
                 self.fmu_units[name] = unit  # (deck.z starts at 36.0, consistent with deck.z0)
 
     def get_real(self, vrs):
+        if self._in_init:
+            self._init_outputs()
         if vrs != self._get_ok:
             lo, hi = self._out_vr0, self._out_vr0 + len(self._out)
             if not all(lo <= vr < hi for vr in vrs):
@@ -172,7 +175,22 @@ class DeckMotionSlave(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._time = float(start_time)
 
+    def _init_outputs(self) -> None:
+        """Outputs in Initialization Mode, from the parameters as they are now,
+        so that a master reading them before ``exitInitializationMode`` (to
+        set the crane's inputs) gets the deck at the start time, not the start
+        values. Bad parameters are reported at ``exitInitializationMode``."""
+        try:
+            motion = self._make_motion()
+        except DeckMotionError:
+            return
+        self._out[:] = motion.signals(float(self._time)).tolist()
+
+    def enter_initialization_mode(self):
+        self._in_init = True
+
     def exit_initialization_mode(self):
+        self._in_init = False
         self._initialized = True
         try:
             self._motion = self._make_motion()
@@ -188,6 +206,10 @@ class DeckMotionSlave(Fmi2Slave):
         if self._motion is None:
             msg = self._error or "deck_motion: do_step called before initialisation"
             self.log(f"{msg} (doStep at t = {current_time!r} s refused)", Fmi2Status.error)
+            return False
+        if not (math.isfinite(current_time) and math.isfinite(step_size) and step_size > 0.0):
+            self.log(f"deck_motion: doStep(t = {current_time!r} s, H = {step_size!r} s) refused: the time must be "
+                     "finite and the step finite and > 0", Fmi2Status.error)
             return False
         t = current_time + step_size
         self._set_outputs(t)

@@ -56,6 +56,8 @@ from pathlib import Path
 from typing import Dict, Iterable, Mapping, Optional
 from xml.etree import ElementTree as ET
 
+from bopcrane.errors import BopCraneError
+
 __all__ = [
     "BuildError",
     "build_fmu",
@@ -90,7 +92,7 @@ DEFAULT_OPTIONS = {
 _FIXED_DATE = (1980, 1, 1, 0, 0, 0)
 
 
-class BuildError(RuntimeError):
+class BuildError(BopCraneError, RuntimeError):
     """The FMU could not be built or its model description fixed."""
 
 
@@ -337,8 +339,8 @@ def _c_compiler() -> list:
     raise BuildError(
         "no C compiler found (tried $CC, cc, gcc, clang): the FMUs' linux64 status shim "
         f"({SHIM_SOURCE.name}) is compiled at build time. Install gcc (Debian/Ubuntu: apt-get install gcc) "
-        "or set CC; or build with status_shim=False, and then a bad parameter is only logged "
-        "(fmi2ExitInitializationMode returns fmi2OK) and a failed step returns fmi2Discard"
+        "or set CC (from Python, bopcrane_fmu.build.build_all(out, status_shim=False) builds without "
+        "the shim: a bad parameter is then only logged and a failed step returns fmi2Discard)"
     )
 
 
@@ -553,8 +555,10 @@ def build_fmu(
     return fmu
 
 
-def build_all(out_dir: Path) -> Dict[str, Path]:
+def build_all(out_dir: Path, *, status_shim: Optional[bool] = None) -> Dict[str, Path]:
     """Build ``deck_motion.fmu`` and ``bopcrane.fmu`` into ``out_dir``.
+
+    ``status_shim`` as in :func:`build_fmu` (default: on Linux).
 
     Returns
     -------
@@ -564,9 +568,11 @@ def build_all(out_dir: Path) -> Dict[str, Path]:
     project = [PROJECT_ROOT / "bopcrane", PROJECT_ROOT / "deck_motion"]
     return {
         "deck_motion": build_fmu(
-            DECK_SLAVE, out_dir, model_name="deck_motion", project_files=[PROJECT_ROOT / "deck_motion"]
+            DECK_SLAVE, out_dir, model_name="deck_motion", project_files=[PROJECT_ROOT / "deck_motion"],
+            status_shim=status_shim,
         ),
-        "bopcrane": build_fmu(CRANE_SLAVE, out_dir, model_name="bopcrane", project_files=project),
+        "bopcrane": build_fmu(CRANE_SLAVE, out_dir, model_name="bopcrane", project_files=project,
+                              status_shim=status_shim),
     }
 
 

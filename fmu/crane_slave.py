@@ -214,7 +214,7 @@ class CraneSlave(Fmi2Slave):
                      Fmi2Status.error)
             return False
         own = self._stepper.time
-        if abs(current_time - own) > _TIME_RTOL * max(1.0, abs(own)):
+        if not abs(current_time - own) <= _TIME_RTOL * max(1.0, abs(own)):  # NaN refused too
             self.log(
                 f"bopcrane: doStep at t = {current_time!r} s but the FMU is at t = {own!r} s "
                 "(set an FMU state to go back); step refused",

@@ -140,3 +140,32 @@ def test_bad_parameter_is_an_error_with_message(deck_fmu, open_slave, log_captur
     assert e.value.status == 3  # refused with fmi2Error and the message again
     assert words[0] in log_capture.messages(min_status=3)[-1]
     s.freeInstance()
+
+
+def test_outputs_in_initialization_mode_are_the_deck_at_the_start_time(deck_fmu, open_slave, log_capture):
+    """A master reads the deck's outputs before the crane's exitInitializationMode
+    (the crane's static start state is solved there): in Initialization Mode
+    they must be the motion at the start time from the parameters as set, not
+    the start values."""
+    s = open_slave(deck_fmu, log_capture)
+    vr = [s.vr[n] for n in DECK_SIGNAL_NAMES]
+    s.setupExperiment(startTime=2.5)  # a quarter period: z = z0 + a3 with the ramp off
+    s.enterInitializationMode()
+    s.setReal([s.vr["ramp.time"], s.vr["sea.heading"]], [0.0, 90.0])
+    expected = DeckMotion.from_table(0, 90, ramp_time=0.0).signals(2.5).tolist()
+    assert s.getReal(vr) == expected  # same expressions on the same floats
+    assert s.getReal([s.vr["deck.z"]])[0] == pytest.approx(36.0 + 0.1140, abs=1e-12)
+    s.exitInitializationMode()
+    assert s.getReal(vr) == expected
+
+
+def test_bad_step_is_refused(deck_fmu, open_slave, log_capture):
+    s = open_slave(deck_fmu, log_capture)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    for t, h in ((0.0, float("nan")), (0.0, -0.1), (float("nan"), 0.1)):
+        with pytest.raises(FMICallException) as e:
+            s.doStep(t, h)
+        assert e.value.status == 3
+    assert any("refused" in m for m in log_capture.messages(min_status=3))
