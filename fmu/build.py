@@ -524,7 +524,6 @@ def build_fmu(
                 if name.startswith("binaries/"):
                     folder, _, fname = name.rpartition("/")
                     stem, dot, ext = fname.partition(".")
-                    old_id = stem
                     name = f"{folder}/{model_name}{dot}{ext}"
                 entries[name] = zin.read(info)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import shutil
 from pathlib import Path
 
@@ -46,19 +45,9 @@ def deck_fmu(fmu_build_dir) -> Path:
     return build_fmu(DECK_SLAVE, fmu_build_dir, model_name="deck_motion", project_files=[PROJECT_ROOT / "deck_motion"])
 
 
-def core_available() -> bool:
-    """True when the crane core's stepper (`bopcrane.simulate`) is importable."""
-    try:
-        return importlib.util.find_spec("bopcrane.simulate") is not None
-    except ImportError:
-        return False
-
-
 @pytest.fixture(scope="session")
 def crane_fmu(fmu_build_dir) -> Path:
-    """``bopcrane.fmu``, built once per session (skips while the core is not in)."""
-    if not core_available():
-        pytest.skip("bopcrane.simulate (the crane core's stepper) is not there yet")
+    """``bopcrane.fmu``, built once per session."""
     from bopcrane_fmu.build import CRANE_SLAVE, PROJECT_ROOT, build_fmu
 
     return build_fmu(

@@ -236,7 +236,7 @@ LIBCOSIM_RUN = textwrap.dedent(r"""
 
 
 def _libcosim(fmu, mode, cwd):
-    pytest.importorskip("libcosimpy")
+    import libcosimpy  # noqa: F401  (in the test extra: a missing host is a failure, not a skip)
     return subprocess.run([sys.executable, "-c", LIBCOSIM_RUN, str(fmu), mode], cwd=cwd,
                           capture_output=True, text=True, timeout=300)
 
