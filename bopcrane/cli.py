@@ -102,6 +102,11 @@ def cmd_bench(args) -> int:
     from .bench import run_bench
 
     if args.quick:
+        given = [o for o, v, d in (("--duration", args.duration, 600.0), ("--repeats", args.repeats, 3),
+                                   ("--accuracy-duration", args.accuracy_duration, None),
+                                   ("--long-duration", args.long_duration, 3600.0)) if v != d]
+        if given:
+            raise ValueError(f"--quick sets the durations and repeats itself; leave out {', '.join(given)}")
         run_bench(duration=1.0, repeats=1, accuracy_duration=1.0, long_duration=6.0, ecos_cli=not args.no_ecos_cli)
     else:
         run_bench(duration=args.duration, repeats=args.repeats, accuracy_duration=args.accuracy_duration,
@@ -116,13 +121,14 @@ def build_parser() -> argparse.ArgumentParser:
                     "FMU/SSP build and co-simulation.")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    def common(p):
+    def common(p, step=True):
         p.add_argument("--params", metavar="TOML", help="parameter file overriding any subset of the defaults")
         p.add_argument("--drive", choices=("flexible", "rigid"), help="drive model (default: from the parameters)")
         p.add_argument("--backlash", type=float, metavar="M",
-                       help="guide backlash in X and Y, m (default 0.010)")
+                       help="guide backlash in X and Y, m (default: from the parameters, 0.010)")
         p.add_argument("--order", type=int, choices=(1, 2), help="attachment kinematics order (default 2)")
-        p.add_argument("--step", type=float, metavar="S", help="RK4 step, s (default 1e-3)")
+        if step:
+            p.add_argument("--step", type=float, metavar="S", help="RK4 step, s (default: from the parameters, 1e-3)")
 
     p = sub.add_parser("simulate", help="simulate a Table 1 sea state in-process",
                        description="Simulate the crane on a Table 1 deck motion; write DIR/results.csv, "
@@ -140,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "elongations, positions.")
     p.add_argument("--delta1", type=float, default=0.0, help="drive displacement at leg 1, m")
     p.add_argument("--delta4", type=float, default=0.0, help="drive displacement at leg 4, m")
-    common(p)
+    common(p, step=False)
     p.set_defaults(func=cmd_statics)
 
     p = sub.add_parser("figures", help="the paper's Figs. 9-12 as PNG plots",
