@@ -93,15 +93,41 @@ _SSD_NS = {
 
 
 
+def _read_umask() -> int:
+    """The process umask, read without changing it where the OS allows (Linux: ``/proc/self/status``)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)  # elsewhere the only way to read it is to set it; done once, at import
+    os.umask(mask)
+    return mask
+
+
+#: The process umask, read once at import. ``os.umask`` can only be read by setting it, and the
+#: umask is process-wide: setting it around every results file would race with other threads
+#: creating files meanwhile (they would get mode 0666 or a wrong mask; the engine tests write
+#: files from threads). Nothing in bopcrane changes the umask; a program that changes it after
+#: importing bopcrane gets the mask of import time for bopcrane's results files.
+UMASK = _read_umask()
+
+
 def _mkstemp_public(**kw) -> tuple[int, str]:
     """``tempfile.mkstemp`` with the permissions of a normal new file
-    (0666 less the umask) instead of 0600: the file is renamed into place as
-    the user's result."""
+    (0666 less :data:`UMASK`) instead of 0600: the file is renamed into place as
+    the user's result. Thread-safe (the umask is not touched)."""
     fd, path = tempfile.mkstemp(**kw)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.fchmod(fd, 0o666 & ~mask)
+    try:
+        os.fchmod(fd, 0o666 & ~UMASK)
+    except BaseException:
+        os.close(fd)
+        os.unlink(path)
+        raise
     return fd, path
+
 
 class CosimInputError(ParameterError):
     """A bad argument of the master: file, parameter set, step, override."""

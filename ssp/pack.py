@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import os
 import re
-import tempfile
 import zipfile
 from pathlib import Path
 
@@ -209,10 +208,10 @@ def pack_ssp(out_dir: Path, fmus: dict[str, Path], *, validate: bool = True) -> 
     members += [(f"resources/{FMU_FILES[k]}", Path(fmus[k]).read_bytes()) for k in sorted(FMU_FILES)]
     members += [(f"resources/{name}.ssv", (SOURCE_DIR / f"{name}.ssv").read_bytes()) for name in PARAMETER_SETS]
 
-    fd, tmp = tempfile.mkstemp(prefix=".BOPCrane.", suffix=".ssp.tmp", dir=out_dir)
-    mask = os.umask(0)
-    os.umask(mask)
-    os.fchmod(fd, 0o666 & ~mask)  # a normal file once renamed into place, not mkstemp's 0600
+    from bopcrane.cosim import _mkstemp_public  # the umask read once, not set per call (thread-safe)
+
+    # a normal file once renamed into place, not mkstemp's 0600
+    fd, tmp = _mkstemp_public(prefix=".BOPCrane.", suffix=".ssp.tmp", dir=out_dir)
     os.close(fd)
     try:
         with zipfile.ZipFile(tmp, "w") as zf:

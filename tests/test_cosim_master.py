@@ -392,3 +392,28 @@ def test_master_against_in_process_simulate(ssp_file, backlash, capsys):
         print(f"\nmaster vs simulate, backlash {'default' if backlash is None else backlash}, "
               f"t < {until:g} s: max |dP1.Fz| = {err:.2e} of range ({err * rng:.1f} N)")
     assert err < 5e-3
+
+
+# --------------------------------------------------------------------------- file permissions
+
+
+def test_results_files_get_the_umask_without_touching_it(tmp_path, monkeypatch, deck_fmu, crane_fmu):
+    """0666 less the umask, which is read once at import: setting it per file would race with other threads."""
+    import os
+
+    from bopcrane import cosim
+    from bopcrane_ssp import pack
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert cosim.UMASK == mask
+
+    def no_umask(*a):
+        raise AssertionError("os.umask called: the umask is process-wide, setting it is not thread-safe")
+
+    monkeypatch.setattr(os, "umask", no_umask)
+    res = np.zeros(2, dtype=[("time", "f8"), ("x", "f8")])
+    path = cosim.write_results_csv(tmp_path / "r.csv", res)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask
+    ssp = pack.pack_ssp(tmp_path / "ssp", {"deck_motion": deck_fmu, "bopcrane": crane_fmu})  # the same helper
+    assert ssp.stat().st_mode & 0o777 == 0o666 & ~mask
