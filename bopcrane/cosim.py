@@ -13,9 +13,14 @@ What a run does (MODEL.md sections 8 and 10)::
     propagate connected outputs -> inputs               (in dependency order, deck first)
     exitInitializationMode, propagate again, record t0
     k = 0 .. n-1:  t_k = t0 + k H                        (never t += H)
-        Gauss-Seidel (default): for c in order: set inputs of c, c.doStep(t_k, H), get outputs of c
-        Jacobi: set inputs of every c from the outputs at t_k, step every c, then get outputs
+        Jacobi (default): set inputs of every c from the outputs at t_k, step every c, then get outputs
+        Gauss-Seidel (jacobi=False): for c in order: set inputs of c, c.doStep(t_k, H), get outputs of c
         record post-step values at t_{k+1} every ``output_interval / H`` steps
+
+Jacobi is the default because the crane extrapolates its inputs from their
+values at the start of the step (MODEL.md section 4): Gauss-Seidel would hand
+it the deck at t_k+1 for the step [t_k, t_k+1], a lead of one step H.
+libcosim and ecos step Jacobi too (``ssp/engines.py``).
 
 Per FMU and step there is one ``setReal`` (all connected inputs) and one
 ``getReal`` (all recorded outputs) call, on value-reference and value arrays
@@ -1229,10 +1234,11 @@ def add_cosim_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--output-interval", type=float, default=None, help="recording interval (s), a multiple of --step")
     scheme = p.add_mutually_exclusive_group()
     scheme.add_argument("--jacobi", dest="jacobi", action="store_true", default=True,
-                        help="Jacobi stepping (the default): each FMU steps on the others' outputs at the step start")
+                        help="Jacobi stepping, the default: each FMU steps [t_k, t_k+1] on the others' outputs "
+                             "at t_k, as the crane's input extrapolation assumes (and libcosim and ecos do)")
     scheme.add_argument("--gauss-seidel", dest="jacobi", action="store_false",
-                        help="Gauss-Seidel in dependency order (deck, then crane): the crane sees the deck one step "
-                             "ahead")
+                        help="Gauss-Seidel in dependency order (deck, then crane): the crane steps [t_k, t_k+1] "
+                             "on the deck at t_k+1, one step ahead")
     p.add_argument("--set", dest="overrides", action="append", type=_parse_set, default=[],
                    metavar="COMPONENT.NAME=VALUE",
                    help="override a parameter or an input (repeatable); with an SSD that has system inputs, "

@@ -417,3 +417,18 @@ def test_results_files_get_the_umask_without_touching_it(tmp_path, monkeypatch, 
     assert path.stat().st_mode & 0o777 == 0o666 & ~mask
     ssp = pack.pack_ssp(tmp_path / "ssp", {"deck_motion": deck_fmu, "bopcrane": crane_fmu})  # the same helper
     assert ssp.stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_cli_help_names_jacobi_the_default(capsys):
+    import argparse
+
+    from bopcrane import cosim
+
+    parser = argparse.ArgumentParser(prog="bopcrane")
+    cosim.add_cosim_parser(parser.add_subparsers())
+    with pytest.raises(SystemExit):
+        parser.parse_args(["cosim", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--jacobi Jacobi stepping, the default" in text and "--gauss-seidel" in text
+    assert parser.parse_args(["cosim", "x.ssp", "--stop-time", "1", "--step", "0.1", "--out", "o"]).jacobi is True
+    assert "Jacobi (default)" in cosim.__doc__ and "Gauss-Seidel (default)" not in cosim.__doc__
