@@ -687,8 +687,22 @@ def _check_positive(name: str, value: Any) -> float:
     return f
 
 
+def _check_finite(name: str, value: Any) -> float:
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise CosimInputError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(f):
+        raise CosimInputError(f"{name}: must be a finite number (s), got {value!r}")
+    return f
+
+
 def _steps(name: str, span: float, step: float) -> int:
-    n = round(span / step)
+    ratio = span / step
+    if not math.isfinite(ratio) or abs(ratio) > 2.0**53:
+        raise CosimInputError(f"{name} = {span!r} s is not a positive multiple of step = {step!r} s "
+                              f"(span / step = {ratio!r}; at most 2**53 steps)")
+    n = round(ratio)
     if n < 1 or abs(n * step - span) > 1e-9 * step * max(1, n):
         raise CosimInputError(f"{name} = {span!r} s is not a positive multiple of step = {step!r} s")
     return int(n)
@@ -803,8 +817,9 @@ def run_ssp(
     Raises
     ------
     CosimInputError
-        Bad arguments (missing file, unknown set or override, step <= 0, interval
-        not a multiple of the step).
+        Bad arguments (missing file, unknown set or override, step or
+        output_interval not a finite number > 0, stop_time not a finite number
+        > t0, interval or span not a multiple of the step).
     CosimError
         An FMU call failed; ``.results`` holds the rows computed so far.
     """
@@ -815,14 +830,13 @@ def run_ssp(
     decim = _steps("output_interval", output_interval, step)
     if time_grid not in ("multiply", "nanoseconds", "accumulate"):
         raise CosimInputError(f"time_grid: expected 'multiply', 'nanoseconds' or 'accumulate', got {time_grid!r}")
-    try:
-        stop_time = float(stop_time)
-    except (TypeError, ValueError):
-        raise CosimInputError(f"stop_time: expected a number, got {stop_time!r}") from None
+    stop_time = _check_finite("stop_time", stop_time)
 
     system = load_ssp(ssp_path, ssd=ssd)
     try:
         t0 = system.start_time
+        if not stop_time > t0:
+            raise CosimInputError(f"stop_time: must be a finite number > start_time = {t0!r} s, got {stop_time!r}")
         n_steps = _steps("stop_time - start_time", stop_time - t0, step)
         values = resolve_parameters(system, parameter_set, overrides)
         return _run(system, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot,

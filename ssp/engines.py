@@ -91,6 +91,8 @@ from bopcrane.cosim import (
     DEFAULT_SSD,
     CosimInputError,
     SspSystem,
+    _check_finite,
+    _check_positive,
     _column_names,
     _convert,
     _steps,
@@ -313,9 +315,12 @@ def _columns(system: SspSystem, variables: Sequence[str] | None) -> list[str]:
 
 
 def _n_steps(system: SspSystem, stop_time: float, step: float) -> int:
-    if not (step > 0):
-        raise CosimInputError(f"step: must be > 0, got {step!r}")
-    return _steps("stop_time - start_time", float(stop_time) - system.start_time, float(step))
+    step = _check_positive("step", step)
+    stop_time = _check_finite("stop_time", stop_time)
+    if not stop_time > system.start_time:
+        raise CosimInputError(f"stop_time: must be a finite number > start_time = {system.start_time!r} s, "
+                              f"got {stop_time!r}")
+    return _steps("stop_time - start_time", stop_time - system.start_time, step)
 
 
 # --------------------------------------------------------------------------- libcosim

@@ -247,6 +247,19 @@ def test_ecos_cli_environment(tmp_path):
     assert exe.is_file() and exe.stat().st_mode & 0o111
 
 
+@pytest.mark.parametrize("run", ["libcosim", "ecospy", "ecos_cli"])
+@pytest.mark.parametrize("stop_time, step, pattern", [
+    (float("inf"), 0.01, r"stop_time: must be a finite number \(s\), got inf"),
+    (float("nan"), 0.01, r"stop_time: must be a finite number \(s\), got nan"),
+    (0.0, 0.01, r"stop_time: must be a finite number > start_time"),
+    (1.0, float("nan"), r"step: must be a finite number > 0, got nan"),
+])
+def test_engines_refuse_a_non_finite_time(ssp_file, run, stop_time, step, pattern):
+    fn = {"libcosim": engines.run_libcosim, "ecospy": engines.run_ecospy, "ecos_cli": engines.run_ecos_cli}[run]
+    with pytest.raises(CosimInputError, match=pattern):
+        fn(ssp_file, parameter_set=SET, stop_time=stop_time, step=step)
+
+
 def test_ecos_cli_needs_ten_steps(ssp_file):
     with pytest.raises(CosimInputError, match="at least 10 steps"):
         engines.run_ecos_cli(ssp_file, parameter_set=SET, stop_time=0.05, step=0.01)
