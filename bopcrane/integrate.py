@@ -76,23 +76,6 @@ def rk4_step(model: CraneModel, t: float, x: np.ndarray, h: float, ufun: InputFn
     return x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
-def rk4_interval(model: CraneModel, t0: float, x0: np.ndarray, H: float, ufun: InputFn,
-                 h: float | None = None) -> np.ndarray:
-    """Integrate from ``t0`` to ``t0 + H`` with ``n_substeps(H, h)`` equal RK4 steps.
-
-    Sub-step times are ``t0 + j H / n`` (never accumulated). Raises
-    :class:`IntegrationError` with the time if the state diverges.
-    """
-    h = model.params.solver.step if h is None else h
-    n = n_substeps(H, h)
-    hs = H / n
-    x = x0
-    for j in range(n):
-        x = rk4_step(model, t0 + j * hs, x, hs, ufun)
-    check_state(model, t0 + H, x)
-    return x
-
-
 def adaptive(model: CraneModel, t_eval: np.ndarray, x0: np.ndarray, ufun: InputFn, *,
              rtol: float = 1e-10, atol: float | None = None, method: str = "DOP853",
              max_step: float = 0.02, rhs: Callable[[float, np.ndarray], np.ndarray] | None = None):

@@ -61,24 +61,6 @@ def plot_results(res: np.ndarray, path: str | Path, *, title: str = "", prefix: 
     return out
 
 
-def plot_series(curves: list[tuple[str, np.ndarray, np.ndarray]], path: str | Path, *, ylabel: str,
-                title: str, scale: float = 1.0) -> Path:
-    """One panel with several labelled ``(label, t, y)`` curves."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(10, 4.5))
-    for label, t, y in curves:
-        ax.plot(t, y / scale, lw=0.8, label=label)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(ylabel)
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
-    out = _save(fig, Path(path))
-    plt.close(fig)
-    return out
-
-
 def plot_panels(panels: list[tuple[str, list[tuple[str, np.ndarray, np.ndarray]], float]], path: str | Path,
                 *, title: str) -> Path:
     """Stacked panels ``(ylabel, curves, scale)`` sharing the time axis."""

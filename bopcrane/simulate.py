@@ -18,7 +18,7 @@ import numpy as np
 
 from . import kernel as _kn
 from .errors import IntegrationError, ParameterError
-from .integrate import adaptive, check_state, extrapolate, rk4_step
+from .integrate import adaptive, check_state, extrapolate, n_substeps, rk4_step
 from .model import INPUT_NAMES, CraneModel
 from .outputs import N_OUT, OUTPUT_INFO, OUTPUT_NAMES, outputs
 from .params import CraneParams, load_params
@@ -169,7 +169,7 @@ class CraneStepper:
             raise IntegrationError(f"communication step H = {H!r} at t = {t:.6g} s: allowed range is > 0")
         model = self.model
         h = model.params.solver.step
-        n = max(1, math.ceil(H / h * (1.0 - 1e-9)))
+        n = n_substeps(H, h)
         hs = H / n
         x = self._x
         if self._km is not None:

@@ -71,7 +71,7 @@ class _Residual:
         # constraint residual in metres; scaled so that 1 mm ~ a 1e6 N load
         return np.concatenate([f + D.T @ F, -g * 1e9])
 
-    def jacobian(self, z, r0):
+    def jacobian(self, z):
         """Tangent ``K = -df/dz`` by central differences with the contact
         states of ``z`` frozen: the exact Jacobian of the current piece of the
         piecewise-linear force laws (semi-smooth Newton), also when ``z`` sits
@@ -142,7 +142,7 @@ def solve_equilibrium(model: CraneModel, u: np.ndarray, *, q0: np.ndarray | None
     res = _Residual(model, np.asarray(u, dtype=float))
     q0 = initial_guess(model) if q0 is None else np.asarray(q0, dtype=float)
     z = np.concatenate([q0, np.zeros(2)]) if model.rigid else q0.copy()
-    if model.rigid and model.params.kinematics.order >= 1:
+    if model.rigid:
         z[0] += 0.5 * (u[18] + u[21])
     metric = np.concatenate([model.geom.mass_diag, [0.0, 0.0]]) if model.rigid else model.geom.mass_diag
     r = res(z)
@@ -158,7 +158,7 @@ def solve_equilibrium(model: CraneModel, u: np.ndarray, *, q0: np.ndarray | None
                 and cache.get("good", False):
             K, fresh = cache["K"], False
         else:
-            K = res.jacobian(z, r)
+            K = res.jacobian(z)
             if cache is not None:
                 cache.update(K=K, active=model.contact_state(z[:12], res.u), good=True)
         kscale = np.max(np.abs(np.diag(K))[:12] / model.geom.mass_diag)
