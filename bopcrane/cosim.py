@@ -587,7 +587,15 @@ class _Instance:
         return cb
 
     def instantiate(self) -> None:
-        self.slave.instantiate(visible=False, callbacks=self._callbacks, loggingOn=True)
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            self.slave.instantiate(visible=False, callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            if getattr(self.slave, "component", None) is None:  # FMPy: bare "Failed to instantiate model"
+                self.failed = True  # fmi2Instantiate returned NULL: an FMI failure like an error status
+                raise FMICallException(function="fmi2Instantiate", status=3) from exc
+            raise
         self.instantiated = True
 
     def error_text(self, limit: int = 5) -> str:
@@ -616,17 +624,26 @@ class _Instance:
                 self.slave.setString(vrs, vals)
 
     def close(self) -> None:
-        if self.instantiated:
-            try:
-                if not self.failed:
-                    self.slave.terminate()
-            except Exception:
-                pass
-            try:
-                self.slave.freeInstance()
-            except Exception:
-                pass
-            self.instantiated = False
+        """fmi2Terminate (unless the instance failed), then fmi2FreeInstance; idempotent.
+
+        A failing fmi2Terminate is a warning (the rows are complete); ``instantiated``
+        stays True only if fmi2FreeInstance itself raised.
+        """
+        if not self.instantiated:
+            return
+        try:
+            if not self.failed:
+                self.slave.terminate()
+        except Exception as exc:
+            warnings.warn(f"FMU of component {self.name!r}: fmi2Terminate failed: {exc}", RuntimeWarning,
+                          stacklevel=2)
+        try:
+            self.slave.freeInstance()
+        except Exception as exc:
+            warnings.warn(f"FMU of component {self.name!r}: fmi2FreeInstance failed: {exc}", RuntimeWarning,
+                          stacklevel=2)
+            return
+        self.instantiated = False
 
 
 @dataclass(frozen=True)
@@ -787,8 +804,9 @@ def run_ssp(
     overrides : mapping, optional
         ``{"crane.guide.backlash_x": 0.0, ...}``, applied after the parameter set.
     out_dir : path-like, optional
-        If given: ``results.csv`` (written atomically, also on FMU failure) and
-        ``results.png`` (main outputs).
+        If given: ``results.csv`` (written atomically, also on FMU failure and
+        with the rows so far on ``KeyboardInterrupt``; after any other error
+        it is left as it was) and ``results.png`` (main outputs).
     progress : bool
         Text progress bar on stderr for runs longer than 2 s.
     time_grid : {"multiply", "nanoseconds", "accumulate"}
@@ -821,7 +839,10 @@ def run_ssp(
         output_interval not a finite number > 0, stop_time not a finite number
         > t0, interval or span not a multiple of the step).
     CosimError
-        An FMU call failed; ``.results`` holds the rows computed so far.
+        An FMU call failed (an FMI status worse than warning, a refused
+        step); ``.results`` holds the rows computed so far. Other errors
+        propagate as themselves. The FMU instances are freed before
+        anything propagates, also on ``KeyboardInterrupt``.
     """
     step = _check_positive("step", step)
     if output_interval is None:
@@ -833,6 +854,7 @@ def run_ssp(
     stop_time = _check_finite("stop_time", stop_time)
 
     system = load_ssp(ssp_path, ssd=ssd)
+    instances: list[_Instance] = []  # freed by _run, also on an error or an interruption
     try:
         t0 = system.start_time
         if not stop_time > t0:
@@ -840,13 +862,31 @@ def run_ssp(
         n_steps = _steps("stop_time - start_time", stop_time - t0, step)
         values = resolve_parameters(system, parameter_set, overrides)
         return _run(system, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot,
-                    bool(keep))
+                    bool(keep), instances)
     finally:
-        system.close()
+        alive = [x.name for x in instances if x.instantiated]
+        if alive:  # an instance's code (its shared library, its resources) still lives in the work directory
+            warnings.warn(f"FMU instances {alive} were not freed; their extracted files stay in {system.workdir}",
+                          RuntimeWarning, stacklevel=2)
+        else:
+            system.close()
 
 
 def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, progress, time_grid, plot,
-         keep=True):
+         keep=True, instances: list | None = None):
+    """The run itself; every instance created is appended to ``instances`` and freed before returning.
+
+    Only a failed FMI call (:class:`fmpy.fmi1.FMICallException`: a status worse
+    than fmi2Warning, a refused step, fmi2Instantiate returning NULL) becomes a
+    :class:`CosimError` naming the FMU, with the rows so far kept as
+    ``results.csv``. An interruption (``KeyboardInterrupt``, ``SystemExit``)
+    also keeps them; any other error (e.g. an ``OSError`` writing the CSV)
+    propagates as itself and the streamed temporary file is removed.
+    """
+    from fmpy.fmi1 import FMICallException
+
+    if instances is None:
+        instances = []
     order = system.order()
     comps = [system.components[n] for n in order]
     index = {n: i for i, n in enumerate(order)}
@@ -903,11 +943,12 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
             plot_results(rows.preview(), Path(out_dir) / "results.png")
         return res
 
-    instances: list[_Instance] = []
     io: list[_FastIO] = []
     current = (order[0] if order else "?", "instantiate", t0)
     bar = _Progress(n_steps, t0 + n_steps * step, progress)
     unzip_root = system.workdir / "unzipped"
+    fmi_exc: BaseException | None = None  # a failed FMI call: handled after the instances are freed
+    other: BaseException | None = None  # anything else: propagates as itself
     try:
         for comp in comps:
             current = (comp.name, "instantiate", t0)
@@ -965,25 +1006,48 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
             if (k + 1) % decim == 0:
                 record(k + 1)
             bar.update(k + 1, t0 + (k + 1) * step)
-    except Exception as exc:
+    except FMICallException as exc:
+        fmi_exc = exc
+        inst = next((x for x in instances if x.name == current[0]), None)
+        if inst is not None:
+            inst.failed = True  # no fmi2Terminate on an instance in error, only fmi2FreeInstance
+    except BaseException as exc:
+        other = exc
+        raise
+    finally:
         bar.done()
+        try:
+            _close_all(instances)
+        finally:
+            if other is not None:  # interrupted: keep the rows so far; an error: remove the temporary file
+                rows.abandon(keep_partial=not isinstance(other, Exception))
+    if fmi_exc is not None:
         name, call, t = current
         inst = next((x for x in instances if x.name == name), None)
-        if inst is not None:
-            inst.failed = True
-        fmu_msg = inst.error_text() if inst is not None else ""
-        if not fmu_msg:
-            fmu_msg = str(exc)
-        arr = finish(partial=True)
-        for x in instances:
-            x.close()
+        fmu_msg = (inst.error_text() if inst is not None else "") or str(fmi_exc)
+        try:
+            arr = finish(partial=True)
+        except BaseException as write_exc:  # the write error propagates, shown after the FMU's failure
+            failure = CosimError(name, t, fmu_msg, call)
+            failure.__cause__ = fmi_exc
+            write_exc.__context__ = failure
+            raise
         if keep:
-            raise CosimError(name, t, fmu_msg, call, results=arr, csv_path=csv_path) from exc
-        raise CosimError(name, t, fmu_msg, call, csv_path=csv_path, rows=arr.rows) from exc
-    bar.done()
-    for x in instances:
-        x.close()
+            raise CosimError(name, t, fmu_msg, call, results=arr, csv_path=csv_path) from fmi_exc
+        raise CosimError(name, t, fmu_msg, call, csv_path=csv_path, rows=arr.rows) from fmi_exc
     return finish(partial=False)
+
+
+def _close_all(instances: list["_Instance"]) -> None:
+    """Free every instance, even if freeing one is interrupted (the first such error is re-raised)."""
+    err: BaseException | None = None
+    for x in instances:
+        try:
+            x.close()
+        except BaseException as exc:  # noqa: B036 - re-raised below, after the other instances
+            err = err or exc
+    if err is not None:
+        raise err
 
 
 class _FastIO:
@@ -1074,11 +1138,16 @@ class _Rows:
         self._last = np.full(width, np.nan)
         self._first_time = math.nan
         self._flushed = 0  # rows written to the CSV
+        self._writing = False  # True while a block is being written: the file may end in half a row
         if not keep and csv_path is not None:
             csv_path.parent.mkdir(parents=True, exist_ok=True)
             fd, self._tmp = _mkstemp_public(prefix="." + csv_path.name + ".", suffix=".tmp", dir=csv_path.parent)
-            self._fh = os.fdopen(fd, "w", newline="")
-            self._fh.write(",".join(["time"] + columns) + "\n")
+            try:
+                self._fh = os.fdopen(fd, "w", newline="")
+                self._fh.write(",".join(["time"] + columns) + "\n")
+            except BaseException:
+                self._discard()
+                raise
 
     def next_row(self) -> np.ndarray:
         if self.keep:
@@ -1105,7 +1174,9 @@ class _Rows:
         first = (-self._flushed) % self._every  # rows of the whole run with index % every == 0
         self._preview.append(block[first::self._every].copy())
         if self._fh is not None:
+            self._writing = True
             np.savetxt(self._fh, block, fmt="%.17g", delimiter=",")
+            self._writing = False
         self._flushed += len(block)
 
     def preview(self) -> np.ndarray:
@@ -1120,14 +1191,54 @@ class _Rows:
             if self.csv_path is not None:
                 write_results_csv(self.csv_path, arr)
             return arr
-        self._flush()
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
-            os.replace(self._tmp, self.csv_path)
+        try:
+            self._flush()
+            if self._fh is not None:
+                self._fh.close()
+                self._fh = None
+                os.replace(self._tmp, self.csv_path)
+                self._tmp = None
+        except BaseException:
+            self._discard()
+            raise
         as_dict = lambda a: {c: float(v) for c, v in zip(self.columns, a[1:])}  # noqa: E731
         return CosimSummary(self.n, self._first_time, float(self._last[0]), self.csv_path,
                             as_dict(self._lo), as_dict(self._hi), as_dict(self._last))
+
+
+    def _discard(self) -> None:
+        """Close and remove the temporary file (``results.csv`` is left as it was)."""
+        fh, self._fh = self._fh, None
+        try:
+            if fh is not None:
+                fh.close()
+        except OSError:
+            pass  # the file is removed anyway
+        finally:
+            if self._tmp is not None:
+                Path(self._tmp).unlink(missing_ok=True)
+                self._tmp = None
+
+    def abandon(self, keep_partial: bool) -> None:
+        """After an interruption or an error that is not an FMU's: never leave the temporary file.
+
+        ``keep_partial``: the rows so far become ``results.csv`` as after an FMU
+        failure (not if the interruption came while a block was being written:
+        the file may end in half a row); else, or if that fails, the temporary
+        file is removed. Errors here are warnings: the exception being handled
+        is the one that matters.
+        """
+        if keep_partial and self.csv_path is not None and not self._writing:
+            try:
+                if self.keep:
+                    write_results_csv(self.csv_path, _to_structured(self.data[:self.n], self.columns))
+                else:
+                    self.close(partial=True)
+                return
+            except Exception as exc:
+                warnings.warn(f"the rows recorded so far could not be written to {self.csv_path}: {exc}",
+                              RuntimeWarning, stacklevel=2)
+        self._discard()
 
 
 # --------------------------------------------------------------------------- results

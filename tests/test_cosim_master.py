@@ -444,3 +444,100 @@ def test_cli_help_names_jacobi_the_default(capsys):
     assert "--jacobi Jacobi stepping, the default" in text and "--gauss-seidel" in text
     assert parser.parse_args(["cosim", "x.ssp", "--stop-time", "1", "--step", "0.1", "--out", "o"]).jacobi is True
     assert "Jacobi (default)" in cosim.__doc__ and "Gauss-Seidel (default)" not in cosim.__doc__
+
+
+# --------------------------------------------------------------------------- cleanup on interruption and errors
+
+
+@pytest.fixture
+def freed(monkeypatch):
+    """Count fmi2FreeInstance calls; record whether the FMU's extracted files still existed at that time."""
+    from fmpy.fmi2 import FMU2Slave
+
+    calls: list[tuple[str, bool]] = []
+    orig = FMU2Slave.freeInstance
+
+    def counting(self):
+        calls.append((self.instanceName, Path(self.unzipDirectory).is_dir()))
+        return orig(self)
+
+    monkeypatch.setattr(FMU2Slave, "freeInstance", counting)
+    return calls
+
+
+def _raise_at(monkeypatch, k_stop: int, exc: BaseException):
+    """Make the progress bar raise ``exc`` once step ``k_stop`` is done (inside the stepping loop)."""
+    orig = _Progress.update
+
+    def update(self, k, t):
+        if k == k_stop:
+            raise exc
+        return orig(self, k, t)
+
+    monkeypatch.setattr(_Progress, "update", update)
+
+
+def _leftovers(d: Path) -> list[str]:
+    return sorted(p.name for p in d.iterdir() if p.name.startswith(".") or p.suffix == ".tmp")
+
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_keyboard_interrupt_frees_instances_keeps_rows_and_reraises(ssp_file, tmp_path, monkeypatch, freed, keep):
+    _raise_at(monkeypatch, 30, KeyboardInterrupt())
+    with pytest.raises(KeyboardInterrupt):
+        run_ssp(ssp_file, parameter_set="operational_45", stop_time=1.0, step=0.01, out_dir=tmp_path,
+                progress=True, keep=keep)
+    # both instances freed while their extracted FMUs still existed (they are removed only afterwards)
+    assert sorted(freed) == [("crane", True), ("deck", True)]
+    assert _leftovers(tmp_path) == []  # no orphaned .results.csv.*.tmp
+    rows = read_results_csv(tmp_path / "results.csv")  # the rows up to the interruption, t = 0 .. 0.30
+    np.testing.assert_array_equal(rows["time"], np.arange(31) * 0.01)
+    assert not (tmp_path / "results.png").exists()
+
+
+def test_error_writing_the_csv_propagates_as_itself(ssp_file, tmp_path, monkeypatch, freed):
+    """An OSError while streaming is not "FMU of component 'crane' failed"; no temp file, no results.csv."""
+    from bopcrane.cosim import _Rows
+
+    monkeypatch.setattr(_Rows, "BLOCK", 10)
+    orig, calls = np.savetxt, []
+
+    def savetxt(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        return orig(*a, **kw)
+
+    monkeypatch.setattr(np, "savetxt", savetxt)
+    with pytest.raises(OSError, match="No space left on device") as info:
+        run_ssp(ssp_file, parameter_set="operational_45", stop_time=0.5, step=0.01, out_dir=tmp_path,
+                progress=False, keep=False)
+    assert not isinstance(info.value, CosimError)
+    assert sorted(freed) == [("crane", True), ("deck", True)]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_error_outside_the_fmus_is_not_blamed_on_an_fmu(ssp_file, tmp_path, monkeypatch, freed):
+    _raise_at(monkeypatch, 5, ZeroDivisionError("a bug in the master"))
+    with pytest.raises(ZeroDivisionError, match="a bug in the master"):
+        run_ssp(ssp_file, parameter_set="operational_45", stop_time=0.1, step=0.01, out_dir=tmp_path,
+                progress=True, keep=False)
+    assert len(freed) == 2 and list(tmp_path.iterdir()) == []
+
+
+def test_failing_partial_write_still_frees_the_instances(failing_ssp, tmp_path, monkeypatch, freed):
+    """The deck fails at 0.25 s; writing its partial rows fails too: the write error propagates
+    (chained to the FMU's), instances are freed, no temp file is left."""
+    import bopcrane.cosim as cosim
+
+    def broken(*a, **kw):
+        raise OSError(5, "I/O error")
+
+    monkeypatch.setattr(cosim.os, "replace", broken)
+    with pytest.warns(UserWarning):
+        with pytest.raises(OSError, match="I/O error") as info:
+            run_ssp(failing_ssp, parameter_set="operational_45", stop_time=1.0, step=0.01, out_dir=tmp_path,
+                    progress=False, keep=False)
+    assert isinstance(info.value.__context__, CosimError) and info.value.__context__.component == "deck"
+    assert sorted(name for name, _ in freed) == ["crane", "deck"]
+    assert list(tmp_path.iterdir()) == []
