@@ -23,8 +23,11 @@ it the deck at t_k+1 for the step [t_k, t_k+1], a lead of one step H.
 libcosim and ecos step Jacobi too (``ssp/engines.py``).
 
 Per FMU and step there is one ``setReal`` (all connected inputs) and one
-``getReal`` (all recorded outputs) call, on value-reference and value arrays
-allocated once per run (FMPy's ``getReal``/``setReal`` build both per call).
+get call per type of recorded output (``getReal``, and ``getInteger`` /
+``getBoolean`` only for an FMU that has such outputs: FMI 2.0 value
+references are per type), on value-reference and value arrays allocated once
+per run (FMPy's ``getReal``/``setReal`` build both per call). Integer and
+Boolean outputs are recorded as float columns (Boolean 0.0 / 1.0).
 With ``keep=False`` the rows stream to ``results.csv`` as they are computed
 and are not kept (memory independent of the run length).
 
@@ -675,8 +678,9 @@ class CosimSummary:
 class _Plan:
     """Batched value references of one instance: what it reads, what it writes."""
 
-    out_vrs: list[int]  # recorded outputs, read with one getReal per step
+    out_vrs: list[int]  # recorded outputs, read with one get call per type and step
     out_names: list[str]
+    out_types: list[str]  # "Real", "Integer" or "Boolean", per entry of out_vrs
     in_vrs: list[int]  # connected Real inputs, written with one setReal per step
     in_src: list[tuple[int, int]]  # (source instance index in order, position in its out_vrs)
 
@@ -897,7 +901,7 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
     plans: list[_Plan] = []
     for comp in comps:
         rec = _recorded(comp)
-        plans.append(_Plan([v.vr for v in rec], [v.name for v in rec], [], []))
+        plans.append(_Plan([v.vr for v in rec], [v.name for v in rec], [v.type for v in rec], [], []))
     pos_in_out = [{name: p for p, name in enumerate(pl.out_names)} for pl in plans]
     for s, sc, e, ec in system.connections:
         src, dst = system.components[s], system.components[e]
@@ -961,7 +965,8 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
             inst.set_values(values.get(comp.name, {}))
         for i, inst in enumerate(instances):
             pl = plans[i]
-            io.append(_FastIO(inst.slave, pl.out_vrs, pl.in_vrs, [(io_src, p) for io_src, p in pl.in_src]))
+            io.append(_FastIO(inst.slave, pl.out_vrs, pl.in_vrs, [(io_src, p) for io_src, p in pl.in_src],
+                              out_types=pl.out_types))
         for io_i in io:
             io_i.bind(io)
         for i, inst in enumerate(instances):
@@ -975,7 +980,7 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
             current = (inst.name, "exitInitializationMode", t0)
             inst.slave.exitInitializationMode()
         for i, inst in enumerate(instances):
-            current = (inst.name, "getReal after initialisation", t0)
+            current = (inst.name, "get outputs after initialisation", t0)
             io[i].get_outputs()
         record(0)
 
@@ -992,7 +997,7 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
                     current = (inst.name, "doStep", t)
                     x.do_step(t, h)
                 for inst, x in pairs:
-                    current = (inst.name, "getReal", t)
+                    current = (inst.name, "get outputs", t)
                     x.get_outputs()
             else:
                 for inst, x in pairs:
@@ -1000,7 +1005,7 @@ def _run(system: SspSystem, values, t0, n_steps, step, decim, jacobi, out_dir, p
                     x.set_inputs()
                     current = (inst.name, "doStep", t)
                     x.do_step(t, h)
-                    current = (inst.name, "getReal", t)
+                    current = (inst.name, "get outputs", t)
                     x.get_outputs()
             t_acc = t_acc + step
             if (k + 1) % decim == 0:
@@ -1053,14 +1058,20 @@ def _close_all(instances: list["_Instance"]) -> None:
 class _FastIO:
     """One instance's per-step FMI calls on arrays allocated once.
 
-    ``getReal``/``setReal``/``doStep`` go to FMPy's ctypes functions with the
-    value-reference and value arrays of this run (FMPy's wrappers build both
-    per call); a status worse than fmi2Warning raises
-    :class:`fmpy.fmi1.FMICallException`, as FMPy does. ``out`` is a NumPy view
-    of the output values; the inputs are gathered from the sources' ``out``.
+    ``getReal``/``getInteger``/``getBoolean``/``setReal``/``doStep`` go to
+    FMPy's ctypes functions with the value-reference and value arrays of this
+    run (FMPy's wrappers build both per call); a status worse than
+    fmi2Warning raises :class:`fmpy.fmi1.FMICallException`, as FMPy does.
+    ``out`` is a float64 array of the output values in ``out_vrs`` order:
+    with Real outputs only, a view of the getReal buffer (no copy); else
+    filled from one get call per type (FMI 2.0 value references are per type:
+    an Integer's reference read with getReal is some Real's, or an error).
+    The inputs are gathered from the sources' ``out``.
     """
 
-    def __init__(self, slave, out_vrs, in_vrs, in_src):
+    _C_TYPES = {"Real": "c_double", "Integer": "c_int", "Boolean": "c_int"}  # fmi2Real, fmi2Integer, fmi2Boolean
+
+    def __init__(self, slave, out_vrs, in_vrs, in_src, out_types=None):
         import ctypes
 
         from fmpy.fmi1 import FMICallException
@@ -1074,13 +1085,33 @@ class _FastIO:
             f = fns.get(name)
             return (lambda *a: f(comp, *a)) if f is not None else (lambda *a: wrapped(comp, *a) or 0)
 
-        self._get = raw("fmi2GetReal", slave.fmi2GetReal)
+        out_types = ["Real"] * len(out_vrs) if out_types is None else list(out_types)
+        if len(out_types) != len(out_vrs):
+            raise ValueError("out_types: one type per output value reference")
+        self.n_out, self.n_in = len(out_vrs), len(in_vrs)
+        # one (name, get function, vr array, n, buffer, numpy view of the buffer, positions in out) per type
+        self._gets = []
+        for kind in ("Real", "Integer", "Boolean"):
+            pos = [j for j, t in enumerate(out_types) if t == kind]
+            if not pos:
+                continue
+            name = f"fmi2Get{kind}"
+            ctype = getattr(ctypes, self._C_TYPES[kind])
+            vr = (ctypes.c_uint * len(pos))(*[out_vrs[j] for j in pos])
+            buf = (ctype * len(pos))()
+            view = np.frombuffer(buf, dtype=np.float64 if kind == "Real" else np.intc)
+            self._gets.append((name, raw(name, getattr(slave, name)), vr, len(pos), buf, view, np.array(pos)))
+        unknown = set(out_types) - set(self._C_TYPES)
+        if unknown:
+            raise ValueError(f"out_types: cannot read outputs of type {sorted(unknown)}")
+        if len(self._gets) == 1 and self._gets[0][0] == "fmi2GetReal":
+            self.out = self._gets[0][5]  # Reals only (the crane, the deck): the buffer is the output array
+            self._scatter = False
+        else:
+            self.out = np.zeros(self.n_out)
+            self._scatter = True
         self._set = raw("fmi2SetReal", slave.fmi2SetReal)
         self._step = raw("fmi2DoStep", slave.fmi2DoStep)
-        self.n_out, self.n_in = len(out_vrs), len(in_vrs)
-        self._out_vr = (ctypes.c_uint * self.n_out)(*out_vrs)
-        self._out_buf = (ctypes.c_double * self.n_out)()
-        self.out = np.frombuffer(self._out_buf, dtype=np.float64) if self.n_out else np.empty(0)
         self._in_vr = (ctypes.c_uint * self.n_in)(*in_vrs)
         self._in_buf = (ctypes.c_double * self.n_in)()
         self._in = np.frombuffer(self._in_buf, dtype=np.float64) if self.n_in else np.empty(0)
@@ -1101,8 +1132,10 @@ class _FastIO:
             raise self._exc(function=name, status=status)
 
     def get_outputs(self) -> None:
-        if self.n_out:
-            self._check(self._get(self._out_vr, self.n_out, self._out_buf), "fmi2GetReal")
+        for name, get, vr, n, buf, view, pos in self._gets:
+            self._check(get(vr, n, buf), name)
+            if self._scatter:  # Integer as is, Boolean as 0.0 / 1.0 (any nonzero fmi2Boolean is true)
+                self.out[pos] = view if name != "fmi2GetBoolean" else view != 0
 
     def set_inputs(self) -> None:
         if self.n_in:

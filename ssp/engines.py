@@ -2,8 +2,10 @@
 
 Each runner returns the structured-array layout of :func:`bopcrane.cosim.run_ssp`:
 ``time`` then ``component.variable`` for every Real/Integer/Boolean output of
-every component (or the ``variables`` asked for), one row per communication
-point from t0 (after initialisation) to ``stop_time``. Pass ``info={}`` to
+every component (or the ``variables`` asked for; libcosim: Real and Integer
+only, its time-series observer cannot record Booleans), one row per
+communication point from t0 (after initialisation) to ``stop_time``. Each
+output is read as its own FMI type (value references are per type). Pass ``info={}`` to
 learn what the host was given: ``info["loaded"]`` (the path the host opened),
 ``info["derived"]`` (True only if that is a modified copy, see below),
 ``info["parameter_set"]`` (the set the host applied itself) and
@@ -304,13 +306,31 @@ def _var_kind(system: SspSystem, comp: str, name: str) -> tuple[str, int]:
     return kind, var.vr
 
 
-def _columns(system: SspSystem, variables: Sequence[str] | None) -> list[str]:
+def _col_type(system: SspSystem, col: str) -> str:
+    """FMI type ("Real", "Integer", "Boolean") of a column ``component.variable``."""
+    comp, _, var = col.partition(".")
+    return system.components[comp].variables[var].type
+
+
+def _columns(system: SspSystem, variables: Sequence[str] | None, *, unsupported: Mapping[str, str] | None = None
+             ) -> list[str]:
+    """The recorded columns: ``variables`` (checked) or all of :func:`bopcrane.cosim.run_ssp`'s.
+
+    ``unsupported``: ``{type: why}`` for output types the host cannot record;
+    such columns are left out of the default, and asking for one is an error.
+    """
+    unsupported = dict(unsupported or {})
     cols = _column_names(system)
     if variables is None:
-        return cols
+        return [c for c in cols if _col_type(system, c) not in unsupported]
     unknown = [v for v in variables if v not in cols]
     if unknown:
         raise CosimInputError(f"variables: not recorded outputs: {unknown}")
+    bad = [v for v in variables if _col_type(system, v) in unsupported]
+    if bad:
+        kinds = sorted({_col_type(system, v) for v in bad})
+        raise CosimInputError(f"variables: {bad} are {'/'.join(kinds)} outputs: "
+                              + "; ".join(unsupported[k] for k in kinds))
     return list(variables)
 
 
@@ -347,6 +367,12 @@ def run_libcosim(
     with a time-series observer (which also holds the sample of step 0, after
     initialisation) and ``ex.step(n)``. The ``time`` column is libcosim's own
     time point (ns) / 1e9.
+
+    Outputs are observed as their own FMI type (value references are per
+    type): Real and Integer columns (Integer as float). libcosim's
+    time-series observer cannot record Boolean variables, so Boolean outputs
+    are not among the default columns here (``run_ssp`` has them), and
+    naming one in ``variables`` is a :class:`CosimInputError`.
     """
     import ctypes
 
@@ -359,7 +385,8 @@ def run_libcosim(
     log_output_level(getattr(CosimLogLevel, log_level))
     with _resolved(ssp_path, parameter_set, overrides) as (system, values):
         n = _n_steps(system, stop_time, step)
-        cols = _columns(system, variables)
+        cols = _columns(system, variables, unsupported={
+            "Boolean": "libcosim's time-series observer records Real and Integer variables only"})
         step_ns = round(step * 1e9)
         if abs(step_ns * 1e-9 - step) > 1e-12 * step:
             raise CosimInputError(f"step: {step!r} s is not a whole number of nanoseconds (libcosim's time unit)")
@@ -385,32 +412,39 @@ def run_libcosim(
                             f"libcosim: cannot set {comp}.{name} = {value!r}: {get_last_error_message()}")
             obs = CosimObserver.create_time_series(buffer_size=n + 1)  # the default buffer holds 10 000 samples
             ex.add_observer(obs)
-            refs: list[tuple[int, int]] = []
+            # FMI 2.0 value references are per type: each column is observed as its own type
+            var_type = {"Real": CosimVariableType.REAL, "Integer": CosimVariableType.INTEGER}
+            refs: list[tuple[int, int, str]] = []
             for col in cols:
                 comp, _, var = col.partition(".")
                 idx = ex.slave_index_from_instance_name(comp)
-                refs.append((idx, system.components[comp].variables[var].vr))
-                if not obs.start_time_series(idx, refs[-1][1], CosimVariableType.REAL):
+                kind = _col_type(system, col)
+                refs.append((idx, system.components[comp].variables[var].vr, kind))
+                if not obs.start_time_series(idx, refs[-1][1], var_type[kind]):
                     raise EngineError(f"libcosim: cannot observe {col}: {get_last_error_message()}")
             if not ex.step(n):
                 raise EngineError(f"libcosim failed while stepping: {get_last_error_message()}")
-            # libcosimpy's time_series_real_samples drops a sample when step 0 is present; call the C API directly
-            fn = libcosimc().cosim_observer_slave_get_real_samples
-            fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
-                           ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64),
-                           ctypes.POINTER(ctypes.c_int64)]
-            fn.restype = ctypes.c_int64
+            # libcosimpy's time_series_*_samples drop a sample when step 0 is present; call the C API directly
+            fns = {}
+            for kind, fname, ctype in (("Real", "cosim_observer_slave_get_real_samples", ctypes.c_double),
+                                       ("Integer", "cosim_observer_slave_get_integer_samples", ctypes.c_int32)):
+                fn = getattr(libcosimc(), fname)
+                fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32, ctypes.c_int64, ctypes.c_size_t,
+                               ctypes.POINTER(ctype), ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_int64)]
+                fn.restype = ctypes.c_int64
+                fns[kind] = (fn, ctype)
             ptr = ctypes.cast(obs._CosimObserver__ptr, ctypes.c_void_p)
             m = n + 1
             rows = np.full((m, len(cols) + 1), np.nan)
-            for j, (idx, vr) in enumerate(refs):
-                vals = (ctypes.c_double * m)()
+            for j, (idx, vr, kind) in enumerate(refs):
+                fn, ctype = fns[kind]
+                vals = (ctype * m)()
                 steps = (ctypes.c_int64 * m)()
                 tps = (ctypes.c_int64 * m)()
                 got = fn(ptr, idx, vr, 0, m, vals, steps, tps)
                 if got != m or list(steps) != list(range(m)):
                     raise EngineError(f"libcosim: {cols[j]}: expected samples of steps 0..{n}, got {got}")
-                rows[:, j + 1] = np.frombuffer(vals, dtype=np.float64)
+                rows[:, j + 1] = np.frombuffer(vals, dtype=np.float64 if kind == "Real" else np.int32)
                 if j == 0:
                     rows[:, 0] = np.frombuffer(tps, dtype=np.int64) / 1e9
         finally:
@@ -440,8 +474,11 @@ def run_ecospy(
     (cached by ecos, applied in ``init`` after the set), then
     ``init(start_time=t0, parameter_set=<name>)`` (``None``: the name of each
     component's first binding, ``operational_45`` in BOPCrane.ssp) and
-    ``step()`` n times, reading every column with ``get_real`` after ``init``
-    and after each step. The ``time`` column is ecos' own (accumulated) time.
+    ``step()`` n times, reading every column after ``init`` and after each
+    step with the getter of its type (``get_real``, ``get_integer``,
+    ``get_bool``: FMI 2.0 value references are per type; Integer and Boolean
+    as float columns, Boolean 0.0 / 1.0). The ``time`` column is ecos' own
+    (accumulated) time.
     """
     _preload_tbb()
     from ecospy.EcosSimulation import EcosSimulation
@@ -474,12 +511,14 @@ def run_ecospy(
             if not sim.init(start_time=system.start_time, parameter_set=set_name):
                 raise EngineError(f"ecos init failed: {EcosLib.get_last_error()}")
             rows = np.empty((n + 1, len(cols) + 1))
-            get = sim.get_real
+            # FMI 2.0 value references are per type: each column is read with its type's getter
+            getters = {"Real": sim.get_real, "Integer": sim.get_integer, "Boolean": sim.get_bool}
+            gets = [(getters[_col_type(system, c)], i) for c, i in zip(cols, ids)]
             rows[0, 0] = system.start_time
-            rows[0, 1:] = [get(i) for i in ids]
+            rows[0, 1:] = [float(get(i)) for get, i in gets]
             for k in range(1, n + 1):
                 rows[k, 0] = sim.step()
-                rows[k, 1:] = [get(i) for i in ids]
+                rows[k, 1:] = [float(get(i)) for get, i in gets]
         finally:
             try:
                 sim.terminate()
