@@ -134,24 +134,29 @@ class EngineError(BopCraneError, RuntimeError):
 
 
 def _ssv_text(values: Mapping[str, Any], system_comp) -> str:
-    lines = [
-        '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<ssv:ParameterSet xmlns:ssv="{_NS["ssv"]}" version="1.0" name="{RESOLVED_SET}">',
-        "  <ssv:Parameters>",
-    ]
+    """The SSV (SSP 1.0 parameter set :data:`RESOLVED_SET`) holding ``values``, typed by the FMU's variables.
+
+    Written with lxml, so names and String values are XML-escaped (``<``, ``&``, quotes).
+    """
+    from lxml import etree
+
+    ssv = _NS["ssv"]
+    root = etree.Element(f"{{{ssv}}}ParameterSet", nsmap={"ssv": ssv}, version="1.0", name=RESOLVED_SET)
+    params = etree.SubElement(root, f"{{{ssv}}}Parameters")
     for name, value in values.items():
         var = system_comp.variables[name]
         if var.type == "Real":
-            text = f'<ssv:Real value="{float(value)!r}"/>'
+            tag, text = "Real", repr(float(value))
         elif var.type in ("Integer", "Enumeration"):
-            text = f'<ssv:Integer value="{int(value)}"/>'
+            tag, text = "Integer", str(int(value))
         elif var.type == "Boolean":
-            text = f'<ssv:Boolean value="{"true" if value else "false"}"/>'
+            tag, text = "Boolean", "true" if value else "false"
         else:
-            text = f'<ssv:String value="{value}"/>'
-        lines.append(f'    <ssv:Parameter name="{name}">{text}</ssv:Parameter>')
-    lines += ["  </ssv:Parameters>", "</ssv:ParameterSet>", ""]
-    return "\n".join(lines)
+            tag, text = "String", str(value)
+        par = etree.SubElement(params, f"{{{ssv}}}Parameter", name=name)
+        etree.SubElement(par, f"{{{ssv}}}{tag}", value=text)
+    etree.indent(root, space="  ")
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8").decode("utf-8") + "\n"
 
 
 def prepare_ssp_dir(
@@ -236,8 +241,16 @@ def check_parameters(system: SspSystem, values: Mapping[str, Mapping[str, Any]])
             if set(PARAM_INFO) <= names:
                 params_from_flat({k: v for k, v in given.items() if k in PARAM_INFO})
             elif {"sea.condition", "sea.heading"} <= names:
-                start = {k: comp.variables[k].start for k in names if k.startswith(("sea.", "deck.z0", "ramp."))}
-                start.update(given)
+                # the FMU's start values (absent ones skipped: the FMU then has none), then the values set
+                start = {k: comp.variables[k].start for k in names
+                         if k.startswith(("sea.", "deck.z0", "ramp.")) and comp.variables[k].start is not None}
+                start.update({k: v for k, v in given.items() if v is not None})
+                absent = [k for k in ("sea.condition", "sea.heading") if k not in start]
+                if absent and start.get("sea.custom") not in (True, 1, "true"):
+                    raise ValueError(  # made a CosimInputError naming the component below
+                        f"{', '.join(absent)}: no value (the FMU declares no start value "
+                        "and neither the parameter set nor the overrides give one); sea.condition is 0 or 1, "
+                        "sea.heading 0, 45 or 90")
                 opts = dict(period=float(start.get("sea.period", 10.0)), z0=float(start.get("deck.z0", 36.0)),
                             ramp_time=float(start.get("ramp.time", 10.0)))
                 if start.get("sea.custom") in (True, 1, "true"):
