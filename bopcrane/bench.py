@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["VARIANTS", "run_bench", "main"]
+__all__ = ["VARIANTS", "accuracy", "run_bench", "main"]
 
 #: variant -> label, in print order
 VARIANTS = {
@@ -213,6 +213,27 @@ def rhs_cost(h: float = 1e-3) -> dict:
     return out
 
 
+def accuracy(fz: np.ndarray, ref: np.ndarray) -> float:
+    """max |fz - ref| / range(ref): the accuracy figure of a variant against the reference path.
+
+    Both are ``P1.Fz`` on the same 0.01 s grid, so they must have the same
+    number of rows: a variant that stopped early (or ran on) is an error, not
+    a figure computed on the rows it happens to share with the reference.
+
+    Raises
+    ------
+    ValueError
+        Different lengths, or a reference without range.
+    """
+    fz, ref = np.asarray(fz, dtype=float).ravel(), np.asarray(ref, dtype=float).ravel()
+    if fz.size != ref.size:
+        raise ValueError(f"{fz.size} rows of P1.Fz, the reference has {ref.size} (same {STEP:g} s grid expected)")
+    rng = float(np.ptp(ref)) if ref.size else 0.0
+    if not rng > 0:
+        raise ValueError(f"the reference P1.Fz has no range ({rng!r} N): no relative figure")
+    return float(np.max(np.abs(fz - ref)) / rng)
+
+
 def _available(variant: str) -> str | None:
     """Why ``variant`` cannot run here, or None."""
     import importlib.util
@@ -283,9 +304,10 @@ def run_bench(*, duration: float = 600.0, repeats: int = 3, accuracy_duration: f
             f = tmp / f"acc_{v}.npy"
             r = _spawn(v, acc_T, build, tmp, accuracy=True, save=f)
             if ref is not None and f.exists():
-                a = np.load(f)
-                n = min(a.size, ref.size)
-                d["accuracy"] = float(np.max(np.abs(a[:n] - ref[:n])) / np.ptp(ref))
+                try:
+                    d["accuracy"] = accuracy(np.load(f), ref)
+                except ValueError as exc:  # flagged in the table, not a figure from part of the run
+                    d["accuracy_error"] = str(exc)
             elif "error" in r:
                 d["accuracy_error"] = r["error"]
 
@@ -312,8 +334,10 @@ def _print(fig: dict, out) -> None:
         if "wall" not in d:
             out(f"{label:<44}  {'skipped: ' + d['skipped'] if 'skipped' in d else 'failed: ' + d.get('error', '?')}")
             continue
-        acc = f"{d['accuracy']:.2e}" if "accuracy" in d else "-"
+        acc = f"{d['accuracy']:.2e}" if "accuracy" in d else "not compared" if "accuracy_error" in d else "-"
         out(f"{label:<44}{d['rtf']:>9.1f}{d['wall']:>9.2f}{d['peak_mb']:>9.0f}{acc:>16}")
+        if "accuracy_error" in d:
+            out(f"    accuracy check failed: {d['accuracy_error']}")
     ref = fig.get("reference", {})
     out(f"{'adaptive reference (DOP853, rtol 1e-10)':<44}"
         + (f"{fig['accuracy_duration'] / ref['wall']:>9.1f}{ref['wall']:>9.2f}{ref['peak_mb']:>9.0f}"

@@ -63,3 +63,27 @@ def test_streamed_ssp_run_writes_the_same_csv(tmp_path, deck_fmu, crane_fmu):
     assert s.maximum["crane.P1.Fz"] == kept["crane.P1.Fz"].max()
     assert s.last["crane.rope1.F"] == kept["crane.rope1.F"][-1]
     np.testing.assert_array_equal(read_results_csv(s.csv_path)["crane.P1.Fz"], kept["crane.P1.Fz"])
+
+
+def test_accuracy_refuses_a_variant_with_too_few_rows():
+    """A variant that stopped early is an error, not a figure over the rows it shares with the reference."""
+    import pytest
+
+    from bopcrane.bench import _print, accuracy
+
+    ref = np.sin(np.linspace(0.0, 6.0, 601)) * 1e5  # N; range 2e5 N
+    assert accuracy(ref + 2.0, ref) == pytest.approx(2.0 / np.ptp(ref), rel=1e-12)
+    with pytest.raises(ValueError, match="300 rows of P1.Fz, the reference has 601"):
+        accuracy(ref[:300], ref)
+    with pytest.raises(ValueError, match="602 rows"):
+        accuracy(np.append(ref, 0.0), ref)
+    with pytest.raises(ValueError, match="no range"):
+        accuracy(np.zeros(3), np.zeros(3))
+    # the table flags it
+    lines: list[str] = []
+    run = dict(wall=1.0, rtf=10.0, peak_mb=100.0)
+    fig = {"variants": {"core": dict(run, accuracy=1e-6), "ssp": dict(run, accuracy_error="300 rows of P1.Fz, ...")},
+           "reference": {}, "accuracy_duration": 6.0, "rhs": {"numpy": 10.0, "per_s": 4000.0}}
+    _print(fig, lines.append)
+    ssp_row = next(i for i, line in enumerate(lines) if line.startswith("(c)"))
+    assert lines[ssp_row].endswith("not compared") and "accuracy check failed: 300 rows" in lines[ssp_row + 1]
