@@ -36,9 +36,11 @@ from bopcrane.cosim import CosimInputError, run_ssp
 from bopcrane_ssp import engines
 from bopcrane_ssp.pack import pack_ssp
 
-pytest.importorskip("libcosimpy")
+# libcosimpy and ecospy are in the test extra: a missing host is a failure, not a skip
+import libcosimpy  # noqa: E402,F401
+
 engines._preload_tbb()  # libecosc.so needs libtbb.so.12 from the tbb wheel (not on the loader's path)
-pytest.importorskip("ecospy")
+import ecospy  # noqa: E402,F401
 
 COMPARED = ("crane.P1.Fz", "crane.rope1.F", "crane.guide.Fy_sum")
 NO_BACKLASH = {"crane.guide.backlash_x": 0.0, "crane.guide.backlash_y": 0.0}
