@@ -9,6 +9,8 @@ import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from fmu_helpers import start
+
 from deck_motion import DECK_SIGNAL_NAMES, DeckMotion
 
 POSE = ["x", "y", "z", "psi", "theta", "phi"]
@@ -38,16 +40,6 @@ PARAMETERS = {
     "kinematics.order", "solver.step",
 }
 H = 0.01
-
-
-def start(slave, reals=None, ints=None, t0=0.0):
-    slave.setupExperiment(startTime=t0)
-    for name, value in (reals or {}).items():
-        slave.setReal([slave.vr[name]], [value])
-    for name, value in (ints or {}).items():
-        slave.setInteger([slave.vr[name]], [value])
-    slave.enterInitializationMode()
-    slave.exitInitializationMode()
 
 
 def out_vrs(slave):

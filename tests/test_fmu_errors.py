@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
+from fmu_helpers import start
+
 from deck_motion import DECK_SIGNAL_NAMES, DeckMotion
 
 H = 0.01
@@ -28,16 +30,6 @@ def out_vrs(slave):
 
 def deck_inputs(slave, t, motion=OP45):
     slave.setReal([slave.vr[n] for n in DECK_SIGNAL_NAMES], list(motion.signals(t)))
-
-
-def init(slave, reals=None, ints=None):
-    slave.setupExperiment(startTime=0.0)
-    for name, value in (reals or {}).items():
-        slave.setReal([slave.vr[name]], [value])
-    for name, value in (ints or {}).items():
-        slave.setInteger([slave.vr[name]], [value])
-    slave.enterInitializationMode()
-    slave.exitInitializationMode()
 
 
 def step(slave, k):
@@ -66,7 +58,7 @@ def status_of(call, *args):
 def test_bad_parameter_fails_exit_initialization(crane_fmu, open_slave, log_capture, reals, ints, words):
     s = open_slave(crane_fmu, log_capture)
     with pytest.raises(FMICallException) as e:
-        init(s, reals, ints)
+        start(s, reals, ints)
     assert e.value.status == ERROR and "ExitInitializationMode" in str(e.value)
     errors = log_capture.messages(min_status=ERROR)
     assert len(errors) == 1
@@ -82,11 +74,11 @@ def test_errors_reach_the_host_with_debug_logging_off(crane_fmu, deck_fmu, open_
     # PythonFMU alone passes nothing on with logging off; the shim passes on
     # warnings and errors always (debug messages only with logging on)
     s = open_slave(crane_fmu, log_capture, logging_on=False)
-    assert status_of(init, s, {"rope.l0": -4.0}) == ERROR
+    assert status_of(start, s, {"rope.l0": -4.0}) == ERROR
     assert [m for m in log_capture.messages(min_status=ERROR) if "rope.l0" in m and "-4.0" in m]
     s.freeInstance()
     d = open_slave(deck_fmu, log_capture, name="deck", logging_on=False)
-    assert status_of(init, d, {"sea.heading": 30.0}) == ERROR
+    assert status_of(start, d, {"sea.heading": 30.0}) == ERROR
     assert "sea.heading = 30.0" in log_capture.messages(min_status=ERROR)[-1]
     d.freeInstance()
 
@@ -97,7 +89,7 @@ def test_errors_reach_the_host_with_debug_logging_off(crane_fmu, deck_fmu, open_
 def _reference_rows(crane_fmu, open_slave, log_capture, k_end):
     """Outputs at k = 1 .. k_end of an instance that never failed."""
     ref = open_slave(crane_fmu, log_capture, name="ref")
-    init(ref)
+    start(ref)
     rows = []
     for k in range(k_end):
         step(ref, k)
@@ -109,7 +101,7 @@ def _reference_rows(crane_fmu, open_slave, log_capture, k_end):
 def test_nan_input_is_an_error_with_the_time_and_recovers_from_a_state(crane_fmu, open_slave, log_capture):
     s = open_slave(crane_fmu, log_capture)
     vr = out_vrs(s)
-    init(s)
+    start(s)
     for k in range(5):
         step(s, k)
     saved = s.getFMUstate()  # at t = 0.05
@@ -137,7 +129,7 @@ def test_nan_input_is_an_error_with_the_time_and_recovers_from_a_state(crane_fmu
 def test_diverging_state_is_an_error_and_recovers(crane_fmu, open_slave, log_capture):
     s = open_slave(crane_fmu, log_capture)
     vr = out_vrs(s)
-    init(s)
+    start(s)
     step(s, 0)
     step(s, 1)
     saved = s.getFMUstate()  # at t = 0.02
@@ -165,7 +157,7 @@ def test_diverging_state_is_an_error_and_recovers(crane_fmu, open_slave, log_cap
 
 def test_step_from_the_wrong_time_is_refused_without_lock(crane_fmu, open_slave, log_capture):
     s = open_slave(crane_fmu, log_capture)
-    init(s)
+    start(s)
     s.doStep(0.0, H)
     assert status_of(s.doStep, 0.5, H) == ERROR
     assert "t = 0.5 s but the FMU is at t = 0.01 s" in log_capture.messages(min_status=ERROR)[-1]
